@@ -73,9 +73,9 @@ template <typename T>
 class Writer {
  public:
   explicit Writer(const Participant& p, QosProfile profile = TopicTraits<T>::kProfile,
-                  const char* topic_name = TopicTraits<T>::kName)
+                  const char* topic_name = TopicTraits<T>::kName, const QosOverrides& overrides = {})
       : topic_(p, topic_name) {
-    Qos qos(profile);
+    Qos qos(profile, overrides);
     writer_ = Entity(Check(dds_create_writer(p.handle(), topic_.handle(), qos.get(), nullptr),
                            "dds_create_writer", topic_.name()));
   }
@@ -111,9 +111,9 @@ template <typename T>
 class Reader {
  public:
   explicit Reader(const Participant& p, QosProfile profile = TopicTraits<T>::kProfile,
-                  const char* topic_name = TopicTraits<T>::kName)
+                  const char* topic_name = TopicTraits<T>::kName, const QosOverrides& overrides = {})
       : topic_(p, topic_name) {
-    Qos qos(profile);
+    Qos qos(profile, overrides);
     reader_ = Entity(Check(dds_create_reader(p.handle(), topic_.handle(), qos.get(), nullptr),
                            "dds_create_reader", topic_.name()));
     condition_ = Entity(Check(dds_create_readcondition(reader_.get(), DDS_ANY_STATE),
@@ -170,6 +170,13 @@ class Reader {
   bool WaitForWriters(int n, std::chrono::milliseconds timeout) const {
     return PollUntil([&] { return MatchedWriters() >= n; }, timeout);
   }
+  // Matched writers whose liveliness holds (a writer with a lease that a
+  // killed process stopped renewing drops out of this count at lease expiry).
+  int AliveWriters() const {
+    dds_liveliness_changed_status_t st{};
+    Check(dds_get_liveliness_changed_status(reader_.get(), &st), "dds_get_liveliness_changed_status", topic_.name());
+    return static_cast<int>(st.alive_count);
+  }
   const std::string& topic_name() const { return topic_.name(); }
   // The waitset's trigger condition, to attach to a shared waitset.
   dds_entity_t condition() const { return condition_.get(); }
@@ -180,6 +187,33 @@ class Reader {
   Entity reader_;
   Entity condition_;
   Entity waitset_;
+};
+
+// One waitset over several readers and a guard condition, so one thread can
+// sleep until any of them has data (or another thread calls Wake).
+class WaitSet {
+ public:
+  explicit WaitSet(const Participant& p)
+      : waitset_(Check(dds_create_waitset(p.handle()), "dds_create_waitset", "WaitSet")),
+        guard_(Check(dds_create_guardcondition(p.handle()), "dds_create_guardcondition", "WaitSet")) {
+    Check(dds_waitset_attach(waitset_.get(), guard_.get(), 0), "dds_waitset_attach", "WaitSet guard");
+  }
+  template <typename R>
+  void Attach(const R& reader) {
+    Check(dds_waitset_attach(waitset_.get(), reader.condition(), 0), "dds_waitset_attach", reader.topic_name());
+  }
+  // Sleeps until a reader has data, Wake() was called, or the timeout passed.
+  void Wait(std::chrono::nanoseconds timeout) {
+    Check(dds_waitset_wait(waitset_.get(), nullptr, 0, timeout.count()), "dds_waitset_wait", "WaitSet");
+    bool woken = false;
+    dds_take_guardcondition(guard_.get(), &woken);
+  }
+  // Any thread: makes the current or next Wait return.
+  void Wake() { dds_set_guardcondition(guard_.get(), true); }
+
+ private:
+  Entity waitset_;
+  Entity guard_;
 };
 
 }  // namespace kwsim::dds

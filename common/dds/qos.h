@@ -19,10 +19,18 @@ enum class QosProfile {
 
 const char* ToString(QosProfile profile);
 
+// Per-endpoint changes to a profile that do not break matching: a reader's
+// history depth (not request/offered), a writer's liveliness lease.
+struct QosOverrides {
+  int32_t history_depth = 0;        // > 0: keep-last this many (per instance)
+  int64_t liveliness_lease_ns = 0;  // > 0: AUTOMATIC liveliness with this lease
+};
+
 // Owns a dds_qos_t built for a profile.
 class Qos {
  public:
   explicit Qos(QosProfile profile);
+  Qos(QosProfile profile, const QosOverrides& overrides);
   ~Qos();
   Qos(const Qos&) = delete;
   Qos& operator=(const Qos&) = delete;

@@ -8,17 +8,19 @@ namespace kwsim {
 namespace {
 
 constexpr ParameterSpec kParameters[] = {
-    {"thrust_scale", 0.5, 5.0, "1", "factor on the user's axial force in Eq 12 (2 for the desktop device)"},
-    {"toolstate_rate_hz", 10.0, 1000.0, "Hz", "ToolState publication rate"},
-    {"k_translation_max_N_per_m", 100.0, 3000.0, "N/m", "K_T^max of Eqs 4-8"},
-    {"k_rotation_max_Nm_per_rad", 0.1, 20.0, "N*m/rad", "K_R^max of Eq 5 and the torque rows"},
-    {"ramp_alpha", 0.0, 0.9999, "1", "IIR ramp factor of Eq 7 at 1 kHz"},
-    {"incidence_limit_rad", 0.1, 1.4, "rad", "slip angle of transition #12"},
-    {"cortical_density_gcc", 0.5, 3.0, "g/cc", "bone density of cortical voxels in Eq 12"},
-    {"cancellous_density_gcc", 0.05, 1.5, "g/cc", "bone density of cancellous voxels in Eq 12"},
-    {"max_force_N", 0.5, 35.0, "N", "peak force rendered to the device"},
-    {"max_torque_Nm", 0.05, 3.0, "N*m", "peak torque rendered to the device"},
-    {"align_speed_mps", 0.001, 0.2, "m/s", "proxy speed of the Align wire fixture (Eq 11)"},
+    {"thrust_scale", 0.5, 5.0, "", true, "", "factor on the device's axial force in Eq 12 (2 for the desktop device)"},
+    {"k_translation_max_N_per_m", 100.0, 3000.0, "N/m", true, "", "K_T^max of Eqs 4-8"},
+    {"k_rotation_max_Nm_per_rad", 0.1, 20.0, "N·m/rad", true, "", "K_R^max of Eq 5 and the torque rows"},
+    {"ramp_alpha", 0.0, 0.9999, "", true, "", "IIR ramp factor of Eq 7 at 1 kHz"},
+    {"incidence_limit_rad", 0.1, 1.4, "rad", true, "", "slip angle of transition #12"},
+    {"max_force_N", 0.5, 35.0, "N", true, "", "peak force rendered to the device"},
+    {"max_torque_Nm", 0.05, 3.0, "N·m", true, "", "peak torque rendered to the device"},
+    {"align_speed_mps", 0.001, 0.2, "m/s", true, "", "proxy speed of the Align wire fixture (Eq 11)"},
+    {"toolstate_rate_hz", 10.0, 1000.0, "Hz", false, "kwsim-server --toolstate-rate", "ToolState publication rate"},
+    {"cortical_density_gcc", 0.5, 3.0, "g/cc", false, "scenario /volume/phantom/cortical_density_gcc",
+     "bone density of cortical voxels in Eq 12 (the volume is built with it)"},
+    {"cancellous_density_gcc", 0.05, 1.5, "g/cc", false, "scenario /volume/phantom/cancellous_density_gcc",
+     "bone density of cancellous voxels in Eq 12 (the volume is built with it)"},
 };
 
 template <typename T>
@@ -36,10 +38,13 @@ ValidationError CheckFinite(const char* field, double v) {
   return std::nullopt;
 }
 
+// "7 N" or, dimensionless, "7".
+std::string WithUnit(double v, const char* unit) { return *unit ? Str(v) + " " + unit : Str(v); }
+
 ValidationError CheckRange(const char* field, double v, double lo, double hi, const char* unit) {
   if (auto e = CheckFinite(field, v)) return e;
   if (v < lo || v > hi)
-    return std::string(field) + ": " + Str(v) + " " + unit + " is outside [" + Str(lo) + ", " + Str(hi) + "]";
+    return std::string(field) + ": " + WithUnit(v, unit) + " is outside [" + Str(lo) + ", " + WithUnit(hi, unit) + "]";
   return std::nullopt;
 }
 
@@ -114,6 +119,9 @@ ValidationError ValidateCommand(const kwsim_Command& c) {
     case kwsim_COMMAND_SET_PARAMETER: {
       const ParameterSpec* spec = FindParameter(c.text);
       if (!spec) return std::string("Command.text: unknown parameter '") + c.text + "'";
+      if (!spec->runtime)
+        return std::string("Command.text: parameter '") + spec->name + "' cannot change while the server runs; it is set by " +
+               spec->set_in;
       return CheckRange((std::string("Command.value (") + spec->name + ")").c_str(), c.value, spec->min, spec->max, spec->unit);
     }
   }

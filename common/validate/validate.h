@@ -14,16 +14,20 @@ namespace kwsim {
 
 using ValidationError = std::optional<std::string>;
 
-// A settable server parameter and its safe range, in SI units.
+// A server parameter and its safe range, in SI units: the one table of
+// names, units, ranges and whether COMMAND_SET_PARAMETER may change it while
+// the server runs (the README's parameter table is checked against it).
 struct ParameterSpec {
   const char* name;
   double min;
   double max;
-  const char* unit;
+  const char* unit;     // "" for a dimensionless factor
+  bool runtime;         // SET_PARAMETER may change it; else where it is set
+  const char* set_in;   // runtime: ""; else the scenario field or option that sets it
   const char* what;
 };
 
-// The parameters COMMAND_SET_PARAMETER may change; nullptr when unknown.
+// Every known parameter (runtime or not); nullptr when unknown.
 const ParameterSpec* FindParameter(std::string_view name);
 // All of them (for help texts and the GUI).
 const ParameterSpec* ParameterSpecs(size_t* count);

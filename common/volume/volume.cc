@@ -473,19 +473,37 @@ uint64_t Volume::BrickHash(int32_t id) const noexcept {
   return b == nullptr ? AirBrickHash() : HashVoxels(b);
 }
 
-uint64_t Volume::ContentHash() const {
+namespace {
+uint64_t CombineBrickHashes(const Eigen::Vector3i& dims, double h_m, std::span<const uint64_t> brick_hashes) noexcept {
   uint64_t h = kHashSeed;
-  h = HashStep(h, static_cast<uint64_t>(static_cast<uint32_t>(dims_.x())) |
-                      (static_cast<uint64_t>(static_cast<uint32_t>(dims_.y())) << 32));
-  h = HashStep(h, static_cast<uint64_t>(static_cast<uint32_t>(dims_.z())));
-  h = HashStep(h, std::bit_cast<uint64_t>(h_));
-  const uint64_t air = AirBrickHash();
-  for (int32_t id = 0; id < brick_count(); ++id) {
-    const Voxel* b = BrickData(id);
-    h = HashStep(h, b == nullptr ? air : HashVoxels(b));
-  }
+  h = HashStep(h, static_cast<uint64_t>(static_cast<uint32_t>(dims.x())) |
+                      (static_cast<uint64_t>(static_cast<uint32_t>(dims.y())) << 32));
+  h = HashStep(h, static_cast<uint64_t>(static_cast<uint32_t>(dims.z())));
+  h = HashStep(h, std::bit_cast<uint64_t>(h_m));
+  for (const uint64_t b : brick_hashes) h = HashStep(h, b);
   return Avalanche(h);
 }
+}  // namespace
+
+uint64_t Volume::ContentHash() const { return ContentHasher(*this).Value(); }
+
+ContentHasher::ContentHasher(const Volume& v)
+    : dims_(v.dims_vox()), h_(v.voxel_size_m()), brick_hashes_(static_cast<size_t>(v.brick_count())) {
+  for (int32_t id = 0; id < v.brick_count(); ++id) brick_hashes_[static_cast<size_t>(id)] = v.BrickHash(id);
+}
+
+ContentHasher::ContentHasher(const Eigen::Vector3i& dims_vox, double voxel_size_m)
+    : dims_(dims_vox),
+      h_(voxel_size_m),
+      brick_hashes_(static_cast<size_t>(((dims_vox.array() + kBrickEdge - 1) / kBrickEdge).prod()), AirBrickHash()) {}
+
+bool ContentHasher::Update(int32_t id, uint64_t brick_hash) noexcept {
+  if (id < 0 || static_cast<size_t>(id) >= brick_hashes_.size()) return false;
+  brick_hashes_[static_cast<size_t>(id)] = brick_hash;
+  return true;
+}
+
+uint64_t ContentHasher::Value() const noexcept { return CombineBrickHashes(dims_, h_, brick_hashes_); }
 
 std::vector<uint8_t> Volume::EncodeBrickVoxels(std::span<const Voxel, kBrickVoxels> voxels) {
   std::array<uint8_t, kBrickRawBytes> raw;

@@ -144,6 +144,32 @@ struct SegmentProbe {
   double first_hit_fraction = -1.0;
 };
 
+class Volume;
+
+// The content hash kept current brick by brick: per-brick hashes in a table,
+// combined on demand (one multiply-xor per brick: ~25 µs for the default
+// phantom instead of re-hashing 13 M voxels). Value() equals
+// Volume::ContentHash() of a volume holding the same bricks; the algorithm is
+// specified in docs/protocol.md. Thread: one at a time. Not real-time.
+class ContentHasher {
+ public:
+  ContentHasher() = default;
+  // Hashes every brick of `v` once.
+  explicit ContentHasher(const Volume& v);
+  // A volume of these dimensions, all air.
+  ContentHasher(const Eigen::Vector3i& dims_vox, double voxel_size_m);
+  // Brick `id` now hashes to `brick_hash`; false (no change) for a bad id.
+  bool Update(int32_t id, uint64_t brick_hash) noexcept;
+  uint64_t brick_hash(int32_t id) const noexcept { return brick_hashes_[static_cast<size_t>(id)]; }
+  uint64_t Value() const noexcept;
+  size_t brick_count() const noexcept { return brick_hashes_.size(); }
+
+ private:
+  Eigen::Vector3i dims_ = Eigen::Vector3i::Zero();
+  double h_ = 0.0;
+  std::vector<uint64_t> brick_hashes_;
+};
+
 class Volume {
  public:
   // All air. Throws std::invalid_argument naming the field when a dimension

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <map>
 
 #include "common/dds/endpoint.h"
 #include "common/validate/validate.h"
@@ -52,8 +53,10 @@ struct CommBridge::Impl {
   Impl(const CommOptions& o, const sim::SimModel& m, const sim::SimState& s, ServoLoop& sv)
       : options(o),
         model(&m),
-        servo(sv),
+        state_for_scene(&s),
+        servo(&sv),
         mirror(s.volume),
+        hasher(mirror),
         participant({o.domain, o.dds_config, "kwsim-server"}),
         tool_w(participant),
         fsm_w(participant),
@@ -61,11 +64,21 @@ struct CommBridge::Impl {
         chunk_w(participant),
         edit_w(participant),
         reply_w(participant),
-        status_w(participant),
+        status_w(participant, TopicTraits<kwsim_ServerStatus>::kProfile, TopicTraits<kwsim_ServerStatus>::kName,
+                 {.history_depth = 0, .liveliness_lease_ns = kLivelinessLeaseNs}),
         wrench_w(participant),
         command_r(participant),
         device_r(participant),
-        hand_r(participant) {}
+        hand_r(participant),
+        rx_waitset(participant) {
+    rx_waitset.Attach(command_r);
+    rx_waitset.Attach(device_r);
+    rx_waitset.Attach(hand_r);
+    device_id.Store(DeviceId{"remote"});
+  }
+
+  // ServerStatus' liveliness lease: a killed server is seen gone this soon.
+  static constexpr int64_t kLivelinessLeaseNs = 500'000'000;
 
   // The parts of the state a Scene shows (from the state itself while the
   // servo is stopped or paused, from the servo's snapshot while it runs).
@@ -84,6 +97,8 @@ struct CommBridge::Impl {
   void PublishScene(const sim::SimModel& m, const SceneView& s) {
     kwsim_Scene scene{};
     scene.schema_version = kwsim_SCHEMA_VERSION;
+    scene.session_id = options.session_id;
+    scene.attempt_id = attempt_id;
     scene.revision = ++scene_revision;
     Text(scene.scenario_name, m.scenario.name);
     const auto& v = mirror;
@@ -124,7 +139,7 @@ struct CommBridge::Impl {
     std::vector<kwsim_RiskStructure> risks;
     if (m.scenario.volume_file.empty()) {
       for (const auto& t : volume::DefaultHandAnatomy().tubes) {
-        if (risks.size() == 64) break;
+        if (risks.size() == 256) break;
         kwsim_RiskStructure r{};
         Text(r.name, t.name);
         r.label = static_cast<kwsim_TissueLabel>(static_cast<int>(t.tissue));
@@ -156,19 +171,32 @@ struct CommBridge::Impl {
     const auto bytes = volume::Volume::EncodeBrickVoxels(vox);
     kwsim_VolumeChunk c{};
     c.brick_id = static_cast<uint32_t>(id);
-    c.scene_revision = scene_revision;
+    c.attempt_id = attempt_id;
     c.edit_seq = edit_seq;
     c.raw_bytes = static_cast<uint32_t>(volume::kBrickRawBytes);
     c.compression = kwsim_COMPRESSION_ZSTD;
-    c.brick_hash = volume::Volume::HashBrickVoxels(vox);
+    c.brick_hash = hasher.brick_hash(id);
     c.data = {static_cast<uint32_t>(bytes.size()), static_cast<uint32_t>(bytes.size()), const_cast<uint8_t*>(bytes.data()),
               false};
     chunk_w.Write(c);
   }
 
+  // A new attempt's volume: every stored brick, and bricks of the previous
+  // attempt that this volume lacks disposed (late joiners never see them).
   void PublishAllBricks() {
-    for (int32_t id = 0; id < mirror.brick_count(); ++id)
-      if (mirror.BrickStored(id)) PublishBrick(id, 0);
+    std::vector<bool> now(static_cast<size_t>(mirror.brick_count()), false);
+    for (int32_t id = 0; id < mirror.brick_count(); ++id) {
+      if (!mirror.BrickStored(id)) continue;
+      now[static_cast<size_t>(id)] = true;
+      PublishBrick(id, 0);
+    }
+    for (size_t id = 0; id < published_bricks.size(); ++id) {
+      if (!published_bricks[id] || (id < now.size() && now[id])) continue;
+      kwsim_VolumeChunk c{};
+      c.brick_id = static_cast<uint32_t>(id);
+      chunk_w.Dispose(c);
+    }
+    published_bricks = std::move(now);
   }
 
   void HandleCommand(const kwsim_Command& c) {
@@ -205,12 +233,15 @@ struct CommBridge::Impl {
         r.value = c.value;
         r.command_id = c.command_id;
         r.client_id = client;
-        std::lock_guard lock(control_mutex);
-        control.push_back(r);
+        {
+          std::lock_guard lock(control_mutex);
+          control.push_back(r);
+        }
+        control_cv.notify_one();
         return;
       }
     }
-    if (!servo.commands().TryPush(m)) Reply(c.command_id, client, false, "server busy: command queue full");
+    if (!servo->commands().TryPush(m)) Reply(c.command_id, client, false, "server busy: command queue full");
   }
 
   void Reply(uint64_t id, const std::string& client, bool ok, const std::string& reason) {
@@ -222,19 +253,132 @@ struct CommBridge::Impl {
     reply_w.Write(r);
   }
 
-  void Loop() {
-    const auto period = std::chrono::duration<double>(1.0 / options.toolstate_rate_hz);
-    auto next_tool = Clock::now();
-    auto next_status = Clock::now();
-    uint64_t last_tool_tick = 0;
-    uint64_t edit_batch = 0;
+  // ---- receiver thread: commands, device samples, hand pose as they arrive
+  void ReceiveLoop() {
     while (!stop) {
+      rx_waitset.Wait(std::chrono::milliseconds(100));
+      command_r.TakeEach([&](const kwsim_Command& c, const SampleInfo&) { HandleCommand(c); });
+      device_r.TakeEach([&](const kwsim_DeviceInput& d, const SampleInfo&) { HandleDeviceInput(d); });
+      hand_r.TakeEach([&](const kwsim_HandPose& h, const SampleInfo&) {
+        if (ValidateHandPose(h) || !h.tracked) return;
+        servo->hand_pose().Store(FromIdl(h.pose));
+      });
+    }
+  }
+
+  void HandleDeviceInput(const kwsim_DeviceInput& d) {
+    if (!options.remote) return;
+    device::DeviceReading reading;
+    if (auto err = ValidateDeviceInput(d)) {
+      // A broken sample still counts as a sample: the watchdog sees NaN
+      // and renders nothing (never a spike), instead of trusting the last good one.
+      reading.X_W_cp.p_m = Vec3::Constant(std::nan(""));
+      ++rejected_device_samples;
+    } else {
+      reading.X_W_cp = FromIdl(d.pose);
+      reading.V_W_cp = {FromIdl(d.velocity_mps), FromIdl(d.angular_velocity_radps)};
+      reading.drill_rpm = d.drill_rpm;
+      reading.drill_button = d.drill_button;
+      reading.lever_pressed = d.lever_pressed;
+      DeviceId id{};
+      std::memcpy(id.text, d.device_id, std::min(sizeof id.text - 1, strnlen(d.device_id, sizeof d.device_id)));
+      device_id.Store(id);
+    }
+    reading.source_seq = d.seq;
+    reading.source_stamp_ns = d.stamp_ns;
+    reading.time_s = static_cast<double>(static_cast<int64_t>(NowNs()) - servo->epoch_ns()) * 1e-9;
+    reading.seq = ++device_seq;
+    options.remote->Push(reading);
+  }
+
+  // ---- ToolState publisher thread: every queued tick, as soon as it is queued
+  void ToolLoop() {
+    auto& wake = servo->tool_wake();
+    while (!stop) {
+      const uint32_t seen = wake.Current();
+      ToolSample t;
+      bool any = false;
+      while (servo->tool_samples().TryPop(&t)) {
+        any = true;
+        if (t.publish_tool) PublishTool(t);
+        if (options.remote) PublishWrench(t);
+      }
+      if (!any) wake.Wait(seen, std::chrono::milliseconds(50));
+    }
+  }
+
+  void PublishWrench(const ToolSample& t) {
+    kwsim_DeviceWrench w{};
+    Text(w.device_id, device_id.Load().text);
+    w.seq = t.tick;
+    w.stamp_ns = NowNs();
+    w.input_seq = t.input_seq;
+    w.input_stamp_ns = t.input_stamp_ns;
+    w.force_N = ToIdl(t.wrench.force_N);
+    w.torque_Nm = ToIdl(t.wrench.torque_Nm);
+    wrench_w.Write(w);
+  }
+
+  void PublishTool(const ToolSample& s) {
+    kwsim_ToolState t{};
+    t.seq = s.tick;
+    t.stamp_ns = NowNs();
+    t.sim_time_s = s.sim_time_s;
+    t.state = ToIdl(s.state);
+    t.device_pose = ToIdl(s.X_W_cp);
+    t.driller_pose = ToIdl(s.X_W_driller);
+    t.velocity_mps = ToIdl(s.V_W_cp.v_mps);
+    t.angular_velocity_radps = ToIdl(s.V_W_cp.w_radps);
+    t.wire_tip_m = ToIdl(s.p_W_tip_m);
+    t.wire_axis = ToIdl(s.wire_axis_W);
+    t.force_N = ToIdl(s.wrench.force_N);
+    t.torque_Nm = ToIdl(s.wrench.torque_Nm);
+    t.drill_rpm = s.drill_rpm;
+    t.drill_button = s.drill_button;
+    t.lever_pressed = s.lever_pressed;
+    t.wire_id = static_cast<uint16_t>(s.wire_id);
+    t.wire_free_length_m = s.wire_free_length_m;
+    t.depth_m = s.depth_m;
+    t.thrust_N = s.thrust_N;
+    t.feed_rate_mps = s.feed_mps;
+    t.tip_density_gcc = s.tip_density_gcc;
+    t.tip_tissue = static_cast<kwsim_TissueLabel>(s.tip_tissue);
+    t.incidence_angle_rad = s.incidence_rad;
+    t.device_health = Health(s.fault);
+    tool_w.Write(t);
+    published.fetch_add(1, std::memory_order_relaxed);
+  }
+
+  // ---- communication thread: events, edits, replies, Scene, ServerStatus
+  void Loop() {
+    auto next_status = Clock::now();
+    while (!stop) {
+      DrainServo();
+      const auto now = Clock::now();
+      if (now >= next_status) {
+        next_status = now + std::chrono::seconds(1);
+        PublishStatus();
+      }
+      if (scene_dirty) {
+        scene_dirty = false;
+        // Discarded wires are part of the scene (from the servo's snapshot).
+        const ToolSnapshot snap = servo->tool().Load();
+        PublishScene(*model, ViewOf(snap));
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+    }
+  }
+
+  // Everything the servo queued: transitions, edits, command results.
+  void DrainServo() {
+    {
       // Events: FSM transitions on the reliable event log.
       EventMessage e;
-      while (servo.events().TryPop(&e)) {
+      while (servo->events().TryPop(&e)) {
         if (e.event.kind != sim::SimEventKind::kTransition) continue;
         kwsim_FsmTransition t{};
         t.seq = ++transition_seq;
+        t.attempt_id = attempt_id;
         t.stamp_ns = NowNs();
         t.sim_time_s = e.event.time_s;
         t.number = static_cast<kwsim_TransitionNumber>(e.event.fsm.number);
@@ -247,125 +391,64 @@ struct CommBridge::Impl {
         fsm_w.Write(t);
         if (e.event.fsm.number == 5 || e.event.fsm.number == 7) scene_dirty = true;
       }
-      // Edited bricks: into the mirror, out as VolumeChunks, listed in one VoxelEdit.
-      BrickMessage b;
-      std::vector<uint32_t> ids;
-      while (servo.bricks().TryPop(&b)) {
-        mirror.SetBrick(b.id, b.voxels);
-        PublishBrick(b.id, b.edit_seq);
-        if (ids.size() < 4096) ids.push_back(static_cast<uint32_t>(b.id));
-      }
-      if (!ids.empty()) {
-        kwsim_VoxelEdit ve{};
-        ve.seq = ++edit_batch;
-        ve.scene_revision = scene_revision;
-        ve.sim_time_s = servo.tool().Load().sim_time_s;
-        ve.brick_ids = {static_cast<uint32_t>(ids.size()), static_cast<uint32_t>(ids.size()), ids.data(), false};
-        ve.volume_hash = 0;  // published at 1 Hz in ServerStatus
-        edit_w.Write(ve);
-      }
-      // Replies from the servo.
-      CommandResult r;
-      while (servo.results().TryPop(&r)) Reply(r.command_id, r.client_id, r.accepted, r.reason);
-      // Incoming.
-      command_r.TakeEach([&](const kwsim_Command& c, const SampleInfo&) { HandleCommand(c); });
-      device_r.TakeEach([&](const kwsim_DeviceInput& d, const SampleInfo&) {
-        if (!options.remote) return;
-        device::DeviceReading reading;
-        if (auto err = ValidateDeviceInput(d)) {
-          // A broken sample still counts as a sample: the watchdog sees NaN
-          // and renders nothing (never a spike), instead of trusting the last good one.
-          reading.X_W_cp.p_m = Vec3::Constant(std::nan(""));
-          ++rejected_device_samples;
-        } else {
-          reading.X_W_cp = FromIdl(d.pose);
-          reading.V_W_cp = {FromIdl(d.velocity_mps), FromIdl(d.angular_velocity_radps)};
-          reading.drill_rpm = d.drill_rpm;
-          reading.drill_button = d.drill_button;
-          reading.lever_pressed = d.lever_pressed;
-        }
-        reading.time_s = static_cast<double>(static_cast<int64_t>(NowNs()) - servo.epoch_ns()) * 1e-9;
-        reading.seq = ++device_seq;
-        options.remote->Push(reading);
-      });
-      hand_r.TakeEach([&](const kwsim_HandPose& h, const SampleInfo&) {
-        if (ValidateHandPose(h) || !h.tracked) return;
-        servo.hand_pose().Store(FromIdl(h.pose));
-      });
-      const auto now = Clock::now();
-      if (now >= next_tool) {
-        next_tool += std::chrono::duration_cast<Clock::duration>(period);
-        if (next_tool < now) next_tool = now;
-        const ToolSnapshot snap = servo.tool().Load();
-        if (snap.tick != last_tool_tick) {
-          last_tool_tick = snap.tick;
-          PublishTool(snap);
-        }
-        if (options.remote) {
-          kwsim_DeviceWrench w{};
-          Text(w.device_id, "remote");
-          w.seq = snap.tick;
-          w.stamp_ns = NowNs();
-          const Wrench wr = options.remote->LatestWrench();
-          w.force_N = ToIdl(wr.force_N);
-          w.torque_Nm = ToIdl(wr.torque_Nm);
-          wrench_w.Write(w);
-        }
-      }
-      if (now >= next_status) {
-        next_status = now + std::chrono::seconds(1);
-        PublishStatus();
-      }
-      if (scene_dirty) {
-        scene_dirty = false;
-        // Discarded wires are part of the scene (from the servo's snapshot).
-        const ToolSnapshot snap = servo.tool().Load();
-        PublishScene(*model, ViewOf(snap));
-      }
-      std::this_thread::sleep_for(std::chrono::microseconds(500));
     }
+    while (PublishEdits()) {
+    }
+    // Replies from the servo.
+    CommandResult r;
+    while (servo->results().TryPop(&r)) Reply(r.command_id, r.client_id, r.accepted, r.reason);
   }
 
-  void PublishTool(const ToolSnapshot& snap) {
-    kwsim_ToolState t{};
-    t.seq = snap.tick;
-    t.stamp_ns = NowNs();
-    t.sim_time_s = snap.sim_time_s;
-    t.state = ToIdl(snap.state);
-    t.device_pose = ToIdl(snap.out.X_W_cp);
-    t.driller_pose = ToIdl(snap.out.X_W_driller);
-    t.velocity_mps = ToIdl(snap.out.V_W_cp.v_mps);
-    t.angular_velocity_radps = ToIdl(snap.out.V_W_cp.w_radps);
-    t.wire_tip_m = ToIdl(snap.out.p_W_tip_m);
-    t.wire_axis = ToIdl(snap.out.wire_axis_W);
-    t.force_N = ToIdl(snap.out.wrench.force_N);
-    t.torque_Nm = ToIdl(snap.out.wrench.torque_Nm);
-    t.drill_rpm = snap.reading.drill_rpm;
-    t.drill_button = snap.reading.drill_button;
-    t.lever_pressed = snap.reading.lever_pressed;
-    t.wire_id = static_cast<uint16_t>(snap.wire_id);
-    t.wire_free_length_m = snap.wire_free_length_m;
-    t.depth_m = snap.out.depth_m;
-    t.thrust_N = snap.out.thrust_N;
-    t.feed_rate_mps = snap.out.feed_mps;
-    t.tip_density_gcc = snap.out.tip_density_gcc;
-    t.tip_tissue = static_cast<kwsim_TissueLabel>(snap.out.tip_tissue);
-    t.incidence_angle_rad = snap.out.incidence_rad;
-    t.device_health = Health(snap.out.fault);
-    tool_w.Write(t);
-    ++published;
+  // Edited bricks: into the mirror and the hasher; each brick once as a
+  // VolumeChunk, then one VoxelEdit listing them with the hash after it.
+  // Up to one VoxelEdit's worth (4096 distinct bricks) of what is queued;
+  // false when nothing was.
+  bool PublishEdits() {
+    std::vector<uint32_t> ids;
+    std::vector<bool> listed;
+    double removed_m3 = 0.0;
+    double sim_time_s = 0.0;
+    BrickMessage b;
+    while (ids.size() < 4096 && servo->bricks().TryPop(&b)) {
+      mirror.SetBrick(b.id, b.voxels);
+      hasher.Update(b.id, volume::Volume::HashBrickVoxels(b.voxels));
+      removed_m3 += b.batch_removed_m3;
+      sim_time_s = b.sim_time_s;
+      if (listed.empty()) listed.assign(static_cast<size_t>(mirror.brick_count()), false);
+      if (!listed[static_cast<size_t>(b.id)]) {
+        listed[static_cast<size_t>(b.id)] = true;
+        ids.push_back(static_cast<uint32_t>(b.id));
+      }
+    }
+    if (ids.empty()) return false;
+    const uint64_t seq = edit_seq + 1;
+    for (const uint32_t id : ids) PublishBrick(static_cast<int32_t>(id), seq);
+    kwsim_VoxelEdit ve{};
+    ve.seq = seq;
+    ve.attempt_id = attempt_id;
+    ve.sim_time_s = sim_time_s;
+    ve.brick_ids = {static_cast<uint32_t>(ids.size()), static_cast<uint32_t>(ids.size()), ids.data(), false};
+    ve.removed_bone_m3 = removed_m3;
+    ve.volume_hash = hasher.Value();
+    edit_w.Write(ve);
+    edit_seq = seq;
+    volume_hash = ve.volume_hash;
+    return true;
   }
 
   void PublishStatus() {
-    const LoopStats s = servo.stats().Load();
-    const ToolSnapshot snap = servo.tool().Load();
+    const LoopStats s = servo->stats().Load();
+    const ToolSnapshot snap = servo->tool().Load();
     kwsim_ServerStatus st{};
+    st.session_id = options.session_id;
+    st.attempt_id = attempt_id;
     st.stamp_ns = NowNs();
     st.sim_time_s = snap.sim_time_s;
     st.clock = options.clock == ClockMode::kRealtime ? kwsim_CLOCK_REALTIME : kwsim_CLOCK_VIRTUAL;
-    st.realtime_scheduling = servo.scheduling().realtime_granted;
-    st.memory_locked = servo.scheduling().memory_locked;
-    Text(st.scheduling_note, servo.scheduling().note);
+    st.realtime_scheduling = servo->scheduling().realtime_granted;
+    st.memory_locked = servo->scheduling().memory_locked;
+    Text(st.scheduling_note, servo->scheduling().note);
+    st.stats_window_s = s.window_s;
     st.loop_rate_hz = s.rate_hz;
     st.period_error_p50_us = s.period_error_p50_us;
     st.period_error_p99_us = s.period_error_p99_us;
@@ -381,17 +464,56 @@ struct CommBridge::Impl {
     st.device_faults = s.faults;
     st.state = ToIdl(snap.state);
     st.scene_revision = scene_revision;
-    hash = mirror.ContentHash();
-    st.volume_hash = hash;
+    st.edit_seq = edit_seq;
+    st.volume_hash = volume_hash;
+    st.toolstate_every_ticks = options.toolstate_every_ticks;
+    st.toolstate_published = published.load(std::memory_order_relaxed);
+    st.toolstate_dropped = s.tool_dropped;
     st.dropped_samples = s.dropped;
     status_w.Write(st);
   }
 
+  void StartThreads() {
+    stop = false;
+    servo->set_tool_publication(options.toolstate_every_ticks, options.remote != nullptr);
+    comm_thread = std::thread([this] { Loop(); });
+    rx_thread = std::thread([this] { ReceiveLoop(); });
+    tool_thread = std::thread([this] { ToolLoop(); });
+  }
+
+  bool StopThreads() {
+    if (!comm_thread.joinable()) return false;
+    stop = true;
+    rx_waitset.Wake();
+    servo->tool_wake().Notify();
+    comm_thread.join();
+    rx_thread.join();
+    tool_thread.join();
+    return true;
+  }
+
+  // A new volume: mirror, hasher and edit numbering restart.
+  void BeginAttempt(const sim::SimModel& m, const sim::SimState& s) {
+    model = &m;
+    state_for_scene = &s;
+    mirror = s.volume;
+    hasher = volume::ContentHasher(mirror);
+    volume_hash = hasher.Value();
+    edit_seq = 0;
+    PublishScene(m, ViewOf(s));
+    PublishAllBricks();
+  }
+
+  struct DeviceId {
+    char text[33];
+  };
+
   CommOptions options;
   const sim::SimModel* model;
-  const sim::SimState* state_for_scene = nullptr;
-  ServoLoop& servo;
+  const sim::SimState* state_for_scene;
+  ServoLoop* servo;
   volume::Volume mirror;  // the comm thread's copy of the eroded volume
+  volume::ContentHasher hasher;
   Participant participant;
   Writer<kwsim_ToolState> tool_w;
   Writer<kwsim_FsmTransition> fsm_w;
@@ -404,51 +526,51 @@ struct CommBridge::Impl {
   Reader<kwsim_Command> command_r;
   Reader<kwsim_DeviceInput> device_r;
   Reader<kwsim_HandPose> hand_r;
+  WaitSet rx_waitset;
+  Seqlock<DeviceId> device_id;  // receiver → ToolState publisher
+  uint32_t attempt_id = 1;
   uint32_t scene_revision = 0;
   uint64_t transition_seq = 0;
+  uint64_t edit_seq = 0;       // VoxelEdit.seq of this attempt
+  uint64_t volume_hash = 0;    // after edit_seq
+  std::vector<bool> published_bricks;
   uint64_t device_seq = 0;
   uint64_t rejected_device_samples = 0;
   uint64_t xray_requests = 0;
-  uint64_t published = 0;
-  uint64_t hash = 0;
+  std::atomic<uint64_t> published{0};
   bool scene_dirty = false;
   std::atomic<bool> stop{false};
-  std::thread thread;
+  std::thread comm_thread;
+  std::thread rx_thread;
+  std::thread tool_thread;
   std::mutex control_mutex;
+  std::condition_variable control_cv;
   std::deque<ControlRequest> control;
 };
 
 CommBridge::CommBridge(const CommOptions& options, const sim::SimModel& model, const sim::SimState& state,
                        ServoLoop& servo)
-    : impl_(std::make_unique<Impl>(options, model, state, servo)) {
-  impl_->state_for_scene = &state;
-}
+    : impl_(std::make_unique<Impl>(options, model, state, servo)) {}
 
 CommBridge::~CommBridge() { Stop(); }
 
 void CommBridge::Start() {
-  impl_->PublishScene(*impl_->model, Impl::ViewOf(*impl_->state_for_scene));
-  impl_->PublishAllBricks();
-  impl_->hash = impl_->mirror.ContentHash();
-  volume_hash_ = impl_->hash;
-  impl_->stop = false;
-  impl_->thread = std::thread([this] {
-    impl_->Loop();
-  });
+  impl_->BeginAttempt(*impl_->model, *impl_->state_for_scene);
+  volume_hash_ = impl_->volume_hash;
+  impl_->StartThreads();
 }
 
 void CommBridge::Stop() {
-  if (!impl_ || !impl_->thread.joinable()) return;
-  impl_->stop = true;
-  impl_->thread.join();
+  if (!impl_ || !impl_->StopThreads()) return;
+  impl_->DrainServo();     // what the servo left in its queues
   impl_->PublishStatus();  // the last figures
-  volume_hash_ = impl_->hash;
-  toolstate_published_ = impl_->published;
+  volume_hash_ = impl_->volume_hash;
+  toolstate_published_ = impl_->published.load();
 }
 
-bool CommBridge::PopControl(ControlRequest* out) {
-  std::lock_guard lock(impl_->control_mutex);
-  if (impl_->control.empty()) return false;
+bool CommBridge::WaitControl(ControlRequest* out, std::chrono::milliseconds timeout) {
+  std::unique_lock lock(impl_->control_mutex);
+  if (!impl_->control_cv.wait_for(lock, timeout, [&] { return !impl_->control.empty(); })) return false;
   *out = impl_->control.front();
   impl_->control.pop_front();
   return true;
@@ -458,22 +580,15 @@ void CommBridge::Reply(uint64_t command_id, const std::string& client_id, bool a
   impl_->Reply(command_id, client_id, accepted, reason);
 }
 
-void CommBridge::Republish(const sim::SimModel& model, const sim::SimState& state) {
-  // The thread owns the mirror: stop it, swap, start again.
-  const bool was_running = impl_->thread.joinable();
-  if (was_running) {
-    impl_->stop = true;
-    impl_->thread.join();
-  }
-  impl_->model = &model;
-  impl_->state_for_scene = &state;
-  impl_->mirror = state.volume;
-  impl_->PublishScene(model, Impl::ViewOf(state));
-  impl_->PublishAllBricks();
-  if (was_running) {
-    impl_->stop = false;
-    impl_->thread = std::thread([this] { impl_->Loop(); });
-  }
+void CommBridge::Republish(const sim::SimModel& model, const sim::SimState& state, ServoLoop& servo) {
+  const bool was_running = impl_->StopThreads();
+  // What the old servo still queued belongs to the old attempt.
+  impl_->DrainServo();
+  impl_->servo = &servo;
+  ++impl_->attempt_id;
+  impl_->BeginAttempt(model, state);
+  volume_hash_ = impl_->volume_hash;
+  if (was_running) impl_->StartThreads();
 }
 
 }  // namespace kwsim::server

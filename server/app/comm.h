@@ -1,13 +1,21 @@
-// The communication thread of kwsim-server: everything DDS. Publishes
-// ToolState (configurable rate), FsmTransition, VoxelEdit and the edited
-// VolumeChunks (zstd), Scene and ServerStatus; consumes Command, DeviceInput
-// and HandPose, validating each sample at the edge. Talks to the servo only
-// through its queues and seqlocks (servo.h).
+// The DDS side of kwsim-server (docs/protocol.md is the contract). Three
+// threads, none of them real-time:
+// - the ToolState publisher sleeps on the servo's wake signal and writes
+//   every queued tick's ToolState (every Nth tick) and, with a remote device,
+//   its DeviceWrench, so no tick is skipped and none waits on a poll;
+// - the receiver sleeps on one waitset over Command, DeviceInput and HandPose
+//   and handles each sample as it arrives (validated at the edge);
+// - the communication thread drains the servo's events, edited bricks and
+//   command results every 0.5 ms (FsmTransition, VolumeChunk + VoxelEdit with
+//   the content hash, CommandReply), and writes Scene and ServerStatus.
+// They talk to the servo only through its queues and seqlocks (servo.h).
 //
-// Thread: its own (Start/Stop from the main thread). Not real-time.
+// Thread: Start/Stop/Republish/WaitControl/Reply from the main thread.
 #pragma once
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <deque>
 #include <memory>
 #include <mutex>
@@ -23,9 +31,10 @@ namespace kwsim::server {
 struct CommOptions {
   std::string dds_config;       // empty: the loopback profile
   uint32_t domain = 0;
-  double toolstate_rate_hz = 250.0;
+  uint32_t toolstate_every_ticks = 4;  // ToolState carries every Nth tick (4: 250 Hz)
   RemoteDevice* remote = nullptr;  // set when --device remote
   ClockMode clock = ClockMode::kVirtual;
+  uint64_t session_id = 0;      // random per process (Scene, ServerStatus)
 };
 
 // A command the servo cannot take inside a tick (reset, load, parameters):
@@ -42,14 +51,17 @@ class CommBridge {
  public:
   CommBridge(const CommOptions& options, const sim::SimModel& model, const sim::SimState& state, ServoLoop& servo);
   ~CommBridge();
-  // Publishes Scene and every stored brick, then starts the thread.
+  // Publishes Scene and every stored brick (attempt 1), then starts the threads.
   void Start();
   void Stop();
-  // Main thread: pending control requests, and their replies.
-  bool PopControl(ControlRequest* out);
+  // Main thread: waits up to `timeout` for a control request (true: *out set).
+  bool WaitControl(ControlRequest* out, std::chrono::milliseconds timeout);
+  // Any thread.
   void Reply(uint64_t command_id, const std::string& client_id, bool accepted, const std::string& reason);
-  // Main thread, servo paused: the model or state changed wholesale.
-  void Republish(const sim::SimModel& model, const sim::SimState& state);
+  // Main thread, servo paused or stopped: a new attempt (RESET, or
+  // LOAD_SCENARIO with the new model, state and servo). Stops the threads,
+  // publishes the new Scene and volume, and starts them on `servo`.
+  void Republish(const sim::SimModel& model, const sim::SimState& state, ServoLoop& servo);
   uint64_t volume_hash() const { return volume_hash_.load(); }
   uint64_t toolstate_published() const { return toolstate_published_.load(); }
 

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <thread>
 
 #include "common/dds/participant.h"
@@ -47,8 +48,9 @@ struct Options {
 // Applies a set_parameter request to the (paused) model; returns the reason
 // when refused.
 std::string SetParameter(sim::SimModel* m, const std::string& name, double v) {
+  // The validator already refused unknown, non-runtime and out-of-range ones.
   const ParameterSpec* spec = FindParameter(name);
-  if (!spec) return "unknown parameter '" + name + "'";
+  if (!spec || !spec->runtime) return "parameter '" + name + "' cannot change while the server runs";
   auto& sc = m->scenario;
   if (name == "thrust_scale") sc.drilling.thrust_scale = v;
   else if (name == "k_translation_max_N_per_m") sc.fixtures.k_trans_max_Npm = v;
@@ -60,8 +62,21 @@ std::string SetParameter(sim::SimModel* m, const std::string& name, double v) {
   else if (name == "max_force_N") sc.fixtures.device.peak_force_N = v;
   else if (name == "max_torque_Nm") sc.fixtures.device.peak_torque_Nm = v;
   else if (name == "align_speed_mps") sc.fixtures.align_speed_mps = v;
-  else return "parameter '" + name + "' cannot change while the server runs; set it in the scenario file";
+  else return "internal error: runtime parameter '" + name + "' has no setter";
   return "";
+}
+
+std::string Hex(uint64_t v) {
+  char buf[19];
+  std::snprintf(buf, sizeof buf, "0x%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+// Random per process: Scene/ServerStatus.session_id tell clients a restart.
+uint64_t NewSessionId() {
+  std::random_device rd;
+  const uint64_t id = (static_cast<uint64_t>(rd()) << 32) ^ rd() ^ static_cast<uint64_t>(getpid());
+  return id == 0 ? 1 : id;
 }
 
 }  // namespace
@@ -91,6 +106,16 @@ int main(int argc, char** argv) {
   if (o.print_scenario) {
     std::puts(sim::DefaultScenarioJson());
     return 0;
+  }
+  // ToolState carries exactly every Nth tick of the 1 kHz servo.
+  const double every = 1000.0 / o.toolstate_rate_hz;
+  const auto toolstate_every = static_cast<uint32_t>(std::lround(every));
+  if (std::abs(every - toolstate_every) > 1e-3 * every) {
+    std::fprintf(stderr,
+                 "kwsim-server: --toolstate-rate %g Hz: ToolState carries every Nth tick of the 1 kHz servo, so the rate "
+                 "must be 1000/N Hz (1000, 500, 333.333, 250, 200, 125, 100, ...)\n",
+                 o.toolstate_rate_hz);
+    return 2;
   }
   if (o.device == "remote" && o.no_dds) {
     std::fprintf(stderr, "kwsim-server: --device remote needs DDS (drop --no-dds)\n");
@@ -122,31 +147,32 @@ int main(int argc, char** argv) {
 
   std::unique_ptr<server::ServoLoop> servo;
   std::unique_ptr<server::CommBridge> comm;
-  // Builds the servo and the DDS side for the current model and state (also
-  // after a LOAD_SCENARIO command); throws when DDS cannot start.
-  auto launch = [&] {
+  // A servo for the current model and state (also after LOAD_SCENARIO).
+  auto make_servo = [&] {
     if (o.device == "sim") {
       sim_device = sim::MakeScenarioDevice(*model);
       dev = sim_device.get();
     }
-    servo = std::make_unique<server::ServoLoop>(*model, *state, *dev, clock, sim_device.get());
-    servo->set_spin_us(o.spin_us);
-    if (!o.no_dds) {
+    auto s = std::make_unique<server::ServoLoop>(*model, *state, *dev, clock, sim_device.get());
+    s->set_spin_us(o.spin_us);
+    return s;
+  };
+  servo = make_servo();
+  if (!o.no_dds) {
+    try {
       server::CommOptions co;
       co.dds_config = o.dds_config;
       co.domain = dds::DomainFromEnv(0);
-      co.toolstate_rate_hz = o.toolstate_rate_hz;
+      co.toolstate_every_ticks = toolstate_every;
       co.remote = remote.get();
       co.clock = clock;
+      co.session_id = NewSessionId();
       comm = std::make_unique<server::CommBridge>(co, *model, *state, *servo);
       comm->Start();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "kwsim-server: DDS: %s\n", e.what());
+      return 3;
     }
-  };
-  try {
-    launch();
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "kwsim-server: DDS: %s\n", e.what());
-    return 3;
   }
 
   std::printf("kwsim-server: scenario '%s' (%s), device %s, clock %s, %s\n", model->scenario.name.c_str(),
@@ -186,16 +212,24 @@ int main(int argc, char** argv) {
   };
 
   const bool realtime = clock == server::ClockMode::kRealtime;
+  const auto tick = std::chrono::milliseconds(realtime ? 100 : 20);
   while (servo->running() && !g_stop) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(realtime ? 100 : 20));
+    // Wakes at once for a control request (reset, load, parameter), so its
+    // reply takes milliseconds, not a poll period.
+    server::ControlRequest req;
+    bool have_req = false;
+    if (comm) {
+      have_req = comm->WaitControl(&req, tick);
+    } else {
+      std::this_thread::sleep_for(tick);
+    }
     drain_events();
     if (servo->needs_maintenance()) {
       servo->Pause();
       sim::RefreshContactTool(*model, state.get());
       servo->Resume();
     }
-    server::ControlRequest req;
-    while (comm && comm->PopControl(&req)) {
+    while (have_req) {
       if (req.kind == server::ControlRequest::Kind::kLoadScenario) {
         // Build and validate the new scenario while the old one keeps running.
         std::unique_ptr<sim::SimModel> next;
@@ -203,41 +237,44 @@ int main(int argc, char** argv) {
           next = sim::MakeSimModel(sim::LoadScenario(req.text));
         } catch (const std::exception& e) {
           comm->Reply(req.command_id, req.client_id, false, e.what());
+          have_req = comm->WaitControl(&req, std::chrono::milliseconds(0));
           continue;
         }
-        comm->Reply(req.command_id, req.client_id, true, "");
         servo->Stop();
         drain_events();
-        comm->Stop();
-        comm.reset();
-        servo.reset();
-        model = std::move(next);
-        state = std::make_unique<sim::SimState>(*model);
-        try {
-          launch();
-        } catch (const std::exception& e) {
-          std::fprintf(stderr, "kwsim-server: DDS after loading %s: %s\n", req.text.c_str(), e.what());
-          return 3;
-        }
+        auto next_state = std::make_unique<sim::SimState>(*next);
+        std::swap(model, next);
+        std::swap(state, next_state);
+        auto old_servo = std::move(servo);
+        auto old_device = std::move(sim_device);
+        servo = make_servo();
+        // Same participant and session: a new attempt on the new model.
+        comm->Republish(*model, *state, *servo);
+        old_servo.reset();
+        comm->Reply(req.command_id, req.client_id, true, "");
         std::printf("\nkwsim-server: loaded scenario '%s' (%s)\n", model->scenario.name.c_str(), req.text.c_str());
         std::fflush(stdout);
         servo->Start(ticks);
-        break;
-      }
-      servo->Pause();
-      std::string reason;
-      try {
-        if (req.kind == server::ControlRequest::Kind::kReset) {
-          sim::ResetSimState(*model, state.get());
-        } else {
-          reason = SetParameter(model.get(), req.text, req.value);
+      } else {
+        servo->Pause();
+        std::string reason;
+        try {
+          if (req.kind == server::ControlRequest::Kind::kReset) {
+            sim::ResetSimState(*model, state.get());
+            servo->OnStateReplaced();
+          } else {
+            reason = SetParameter(model.get(), req.text, req.value);
+          }
+        } catch (const std::exception& e) {
+          reason = e.what();
         }
-      } catch (const std::exception& e) {
-        reason = e.what();
+        // The reply first: the servo runs on the reset state once resumed;
+        // the new attempt's Scene and volume follow.
+        comm->Reply(req.command_id, req.client_id, reason.empty(), reason);
+        if (req.kind == server::ControlRequest::Kind::kReset && reason.empty()) comm->Republish(*model, *state, *servo);
+        servo->Resume();
       }
-      if (req.kind == server::ControlRequest::Kind::kReset && reason.empty()) comm->Republish(*model, *state);
-      servo->Resume();
-      comm->Reply(req.command_id, req.client_id, reason.empty(), reason);
+      have_req = comm->WaitControl(&req, std::chrono::milliseconds(0));
     }
     if (o.progress) {
       const server::ToolSnapshot snap = servo->tool().Load();
@@ -284,7 +321,7 @@ int main(int argc, char** argv) {
       {"removed_bone_mm3", c.removed_bone_m3 * 1e9},
       {"slips", c.slips},
       {"device_faults", c.device_faults},
-      {"volume_hash", comm ? comm->volume_hash() : state->volume.ContentHash()},
+      {"volume_hash", Hex(comm ? comm->volume_hash() : state->volume.ContentHash())},
       {"loop", {{"period_error_p50_us", stats.period_error_p50_us},
                 {"period_error_p99_us", stats.period_error_p99_us},
                 {"period_error_p999_us", stats.period_error_p999_us},

@@ -106,6 +106,8 @@ void ServoLoop::Run(uint64_t ticks) {
   started_.store(true, std::memory_order_release);
   int64_t deadline = MonoNs();
   double virtual_now = state_.time_s;
+  int64_t window_start_ns = deadline;
+  uint64_t window_start_tick = tick_;
   while (!stop_ && (ticks == 0 || tick_ < ticks)) {
     if (pause_requested_) {
       device_.Write({});
@@ -129,7 +131,9 @@ void ServoLoop::Run(uint64_t ticks) {
       int64_t wake = MonoNs();
       while (wake < deadline) wake = MonoNs();
       // Period error: how far this wake-up is from the ideal 1 ms grid.
-      period_error_.Record(std::abs(static_cast<double>(wake - deadline)) * 1e-3);
+      const double error_us = std::abs(static_cast<double>(wake - deadline)) * 1e-3;
+      period_error_.Record(error_us);
+      window_period_error_.Record(error_us);
       now_s = static_cast<double>(wake - epoch_ns_) * 1e-9;
     } else {
       virtual_now += model_.dt_s;
@@ -139,26 +143,35 @@ void ServoLoop::Run(uint64_t ticks) {
     Tick(now_s);
     const int64_t t1 = MonoNs();
     compute_.Record(static_cast<double>(t1 - t0) * 1e-3);
+    window_compute_.Record(static_cast<double>(t1 - t0) * 1e-3);
     if (clock_ == ClockMode::kRealtime && t1 > deadline + kPeriodNs) {
       ++overruns_;
       deadline = t1;  // skip, do not try to catch up with a burst of ticks
     }
-    if (tick_ % 1000 == 0) {
+    if (tick_ % kStatsWindowTicks == 0) {
+      // Off the tick: five O(bins) scans and two resets, once a window.
+      const int64_t now_ns = MonoNs();
       LoopStats s;
       s.ticks = tick_;
       s.overruns = overruns_;
-      s.period_error_p50_us = period_error_.Quantile(0.5);
-      s.period_error_p99_us = period_error_.Quantile(0.99);
-      s.period_error_p999_us = period_error_.Quantile(0.999);
-      s.period_error_max_us = period_error_.max_us();
-      s.compute_p50_us = compute_.Quantile(0.5);
-      s.compute_p99_us = compute_.Quantile(0.99);
-      s.compute_max_us = compute_.max_us();
-      s.rate_hz = clock_ == ClockMode::kRealtime ? 1e9 / static_cast<double>(kPeriodNs) : 0.0;
+      s.window_s = static_cast<double>(now_ns - window_start_ns) * 1e-9;
+      s.rate_hz = s.window_s > 0 ? static_cast<double>(tick_ - window_start_tick) / s.window_s : 0.0;
+      s.period_error_p50_us = window_period_error_.Quantile(0.5);
+      s.period_error_p99_us = window_period_error_.Quantile(0.99);
+      s.period_error_p999_us = window_period_error_.Quantile(0.999);
+      s.period_error_max_us = window_period_error_.max_us();
+      s.compute_p50_us = window_compute_.Quantile(0.5);
+      s.compute_p99_us = window_compute_.Quantile(0.99);
+      s.compute_max_us = window_compute_.max_us();
       s.dropped = commands_.dropped() + results_.dropped() + events_.dropped() + bricks_.dropped();
+      s.tool_dropped = tool_samples_.dropped();
       s.fault = out_.fault;
       s.faults = state_.counters.device_faults;
       stats_.Store(s);
+      window_period_error_.Reset();
+      window_compute_.Reset();
+      window_start_ns = now_ns;
+      window_start_tick = tick_;
     }
   }
   device_.Write({});  // zero wrench first, whatever stopped us
@@ -230,11 +243,16 @@ void ServoLoop::Tick(double now_s) {
   if (out_.edited_brick_count > 0) {
     ++edit_seq_;
     BrickMessage b;
+    b.edit_seq = edit_seq_;
+    b.sim_time_s = now_s;
     for (int i = 0; i < out_.edited_brick_count; ++i) {
       b.id = out_.edited_bricks[static_cast<size_t>(i)];
-      b.edit_seq = edit_seq_;
+      // The batch's removed bone rides on its last brick, so the consumer's
+      // sum over what it popped is exact.
+      const bool last = i + 1 == out_.edited_brick_count;
+      b.batch_removed_m3 = last ? state_.counters.removed_bone_m3 - removed_reported_m3_ : 0.0;
       state_.volume.CopyBrick(b.id, b.voxels);
-      bricks_.TryPush(b);
+      if (bricks_.TryPush(b) && last) removed_reported_m3_ = state_.counters.removed_bone_m3;
     }
   }
   needs_maintenance_.store(state_.contact_tool_stale, std::memory_order_release);
@@ -251,6 +269,36 @@ void ServoLoop::Tick(double now_s) {
   snapshot_.X_W_hand = state_.X_W_hand;
   snapshot_.X_WV = state_.volume.X_WV();
   tool_.Store(snapshot_);
+
+  const bool publish_tool = tick_ % tool_every_ == 0;
+  if (publish_tool || tool_every_tick_) {
+    ToolSample& t = tool_sample_;
+    t.tick = tick_;
+    t.sim_time_s = now_s;
+    t.state = state_.fsm;
+    t.publish_tool = publish_tool;
+    t.X_W_cp = out_.X_W_cp;
+    t.X_W_driller = out_.X_W_driller;
+    t.V_W_cp = out_.V_W_cp;
+    t.p_W_tip_m = out_.p_W_tip_m;
+    t.wire_axis_W = out_.wire_axis_W;
+    t.wrench = out_.wrench;
+    t.drill_rpm = in_.reading.drill_rpm;
+    t.drill_button = in_.reading.drill_button;
+    t.lever_pressed = in_.reading.lever_pressed;
+    t.wire_id = state_.drill.wire_id;
+    t.wire_free_length_m = state_.drill.free_length_m;
+    t.depth_m = out_.depth_m;
+    t.thrust_N = out_.thrust_N;
+    t.feed_mps = out_.feed_mps;
+    t.tip_density_gcc = out_.tip_density_gcc;
+    t.tip_tissue = out_.tip_tissue;
+    t.incidence_rad = out_.incidence_rad;
+    t.fault = out_.fault;
+    t.input_seq = in_.reading.source_seq;
+    t.input_stamp_ns = in_.reading.source_stamp_ns;
+    if (tool_samples_.TryPush(t)) tool_wake_.Notify();
+  }
 }
 
 }  // namespace kwsim::server

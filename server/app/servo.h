@@ -19,6 +19,7 @@
 #include "common/rt/histogram.h"
 #include "common/rt/seqlock.h"
 #include "common/rt/spsc_queue.h"
+#include "common/rt/wake_signal.h"
 #include "common/volume/volume.h"
 #include "server/device/device.h"
 #include "server/device/sim_device.h"
@@ -46,6 +47,35 @@ struct ToolSnapshot {
   Pose X_WV;
 };
 
+// One tick's state for ToolState and DeviceWrench, pushed every tick that
+// is published (plain values; the publisher thread converts to IDL).
+struct ToolSample {
+  uint64_t tick = 0;
+  double sim_time_s = 0.0;
+  physics::DrillState state = physics::DrillState::kFree;
+  bool publish_tool = false;  // this tick is one of ToolState's (every Nth)
+  Pose X_W_cp;
+  Pose X_W_driller;
+  Twist V_W_cp;
+  Vec3 p_W_tip_m = Vec3::Zero();
+  Vec3 wire_axis_W = Vec3::UnitZ();
+  Wrench wrench;
+  double drill_rpm = 0.0;
+  bool drill_button = false;
+  bool lever_pressed = false;
+  int wire_id = 0;
+  double wire_free_length_m = 0.0;
+  double depth_m = 0.0;
+  double thrust_N = 0.0;
+  double feed_mps = 0.0;
+  double tip_density_gcc = 0.0;
+  uint8_t tip_tissue = 0;
+  double incidence_rad = 0.0;
+  device::DeviceFault fault = device::DeviceFault::kNone;
+  uint64_t input_seq = 0;       // the remote sample this tick read (DeviceInput.seq)
+  uint64_t input_stamp_ns = 0;  // and its stamp
+};
+
 // One event for the communication thread (FSM transitions and the rest).
 struct EventMessage {
   sim::SimEvent event;
@@ -58,7 +88,9 @@ struct EventMessage {
 // An edited brick, copied out of the volume in the tick that changed it.
 struct BrickMessage {
   int32_t id = 0;
-  uint64_t edit_seq = 0;
+  uint64_t edit_seq = 0;         // the servo's batch number (one per eroding tick)
+  double sim_time_s = 0.0;
+  double batch_removed_m3 = 0.0; // bone the batch removed, on its last brick only (0 on the others)
   std::array<volume::Voxel, volume::kBrickVoxels> voxels;
 };
 
@@ -76,14 +108,17 @@ struct CommandResult {
   char reason[128] = {};
 };
 
-// Timing of the loop since start (published in ServerStatus).
+// Timing of the loop (published in ServerStatus): the quantiles, maxima and
+// rate are over the last window of kStatsWindowTicks ticks; counts are totals.
 struct LoopStats {
   uint64_t ticks = 0;
   uint64_t overruns = 0;  // ticks whose compute ran past the next deadline
+  double window_s = 0;    // wall time the window covered (0: no window yet)
   double period_error_p50_us = 0, period_error_p99_us = 0, period_error_p999_us = 0, period_error_max_us = 0;
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
-  double rate_hz = 0;
-  uint64_t dropped = 0;  // queue pushes refused (consumer too slow)
+  double rate_hz = 0;     // ticks in the window / window_s
+  uint64_t dropped = 0;   // command, result, event and brick pushes refused (consumer too slow)
+  uint64_t tool_dropped = 0;  // ToolSamples refused (virtual clock outruns the publisher)
   device::DeviceFault fault = device::DeviceFault::kNone;
   uint64_t faults = 0;
 };
@@ -126,6 +161,9 @@ class ServoLoop {
   SpscQueue<EventMessage, 1024>& events() { return events_; }              // servo → comm
   SpscQueue<BrickMessage, 2048>& bricks() { return bricks_; }              // servo → comm
   SpscQueue<EventMessage, 1024>& events_for_main() { return events_main_; }  // servo → main (log, summary)
+  SpscQueue<ToolSample, 512>& tool_samples() { return tool_samples_; }    // servo → ToolState publisher
+  // Bumped after every tick that pushed a ToolSample (the publisher sleeps on it).
+  WakeSignal& tool_wake() { return tool_wake_; }
   const Seqlock<ToolSnapshot>& tool() const { return tool_; }
   const Seqlock<LoopStats>& stats() const { return stats_; }
   // Tracked hand pose from the comm thread (latest wins).
@@ -135,6 +173,16 @@ class ServoLoop {
   // tool must be rebuilt for a new wire): the main thread pauses, calls
   // sim::RefreshContactTool and resumes.
   bool needs_maintenance() const { return needs_maintenance_.load(std::memory_order_acquire); }
+  // Non-RT, before Start: ToolState every n-th tick (1 = every tick); with
+  // `every_tick_for_wrench` a sample is pushed every tick for DeviceWrench.
+  void set_tool_publication(uint32_t every_n_ticks, bool every_tick_for_wrench) {
+    tool_every_ = every_n_ticks == 0 ? 1 : every_n_ticks;
+    tool_every_tick_ = every_tick_for_wrench;
+  }
+  static constexpr uint64_t kStatsWindowTicks = 1000;
+  // Non-RT, servo paused or stopped: the state was reset wholesale (its
+  // counters restarted), so per-batch removal restarts from it.
+  void OnStateReplaced() { removed_reported_m3_ = state_.counters.removed_bone_m3; }
   // Real-time clock: sleep to this long before each deadline, then spin.
   void set_spin_us(double us) { spin_ns_ = static_cast<int64_t>(us * 1e3); }
   // Tests: runs ticks on the calling thread with the virtual clock.
@@ -170,6 +218,10 @@ class ServoLoop {
   SpscQueue<EventMessage, 1024> events_;
   SpscQueue<EventMessage, 1024> events_main_;
   SpscQueue<BrickMessage, 2048> bricks_;
+  SpscQueue<ToolSample, 512> tool_samples_;
+  WakeSignal tool_wake_;
+  uint32_t tool_every_ = 4;
+  bool tool_every_tick_ = false;
   Seqlock<ToolSnapshot> tool_;
   Seqlock<LoopStats> stats_;
   Seqlock<Pose> hand_pose_;
@@ -182,8 +234,12 @@ class ServoLoop {
   uint32_t command_deferred_ticks_ = 0;
   sim::SimOutput out_;
   ToolSnapshot snapshot_;
-  LatencyHistogram period_error_;
+  ToolSample tool_sample_;
+  LatencyHistogram period_error_;  // since start (summary, benchmarks)
   LatencyHistogram compute_;
+  LatencyHistogram window_period_error_;  // the current stats window
+  LatencyHistogram window_compute_;
+  double removed_reported_m3_ = 0.0;  // counters.removed_bone_m3 at the last batch
   uint64_t overruns_ = 0;
   uint64_t event_seq_ = 0;
   uint64_t edit_seq_ = 0;

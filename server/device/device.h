@@ -55,6 +55,10 @@ struct DeviceReading {
   bool lever_pressed = false;  // pin-driver lever (FSM #4 / #8)
   double time_s = 0.0;  // when the sample was taken, on the server's clock
   std::uint64_t seq = 0;  // increases by one per fresh sample
+  // A remote device's own sample number and clock (DeviceInput.seq and
+  // stamp_ns), echoed in DeviceWrench; 0 for local devices.
+  std::uint64_t source_seq = 0;
+  std::uint64_t source_stamp_ns = 0;
 };
 
 // The adapter interface. Each backend implements it: the simulated device

@@ -438,9 +438,23 @@ void HandleCommand(const SimModel& m, SimState* s, const SimCommand& c, SimOutpu
       const auto r = physics::FsmRequestAlign(s->fsm, found >= 0, s->time_s);
       out->command_refusal = r.refusal;
       if (!r.accepted()) {
-        out->command_reason = r.refusal == physics::FsmRefusal::kNoDiscardedWire
-                                  ? "no discarded wire to realign to"
-                                  : "align wire is possible only in Free";
+        // Static texts (no formatting in the tick) that name every failed
+        // condition: the state, the missing wire, or both.
+        static constexpr const char* kWrongState[2][6] = {
+            {"", "align wire needs Free and a discarded wire: the FSM is in Point locked and no discarded wire exists",
+             "align wire needs Free and a discarded wire: the FSM is in Axis locked and no discarded wire exists",
+             "align wire needs Free and a discarded wire: the FSM is in Fully locked and no discarded wire exists",
+             "align wire needs Free and a discarded wire: the FSM is in Shift wire and no discarded wire exists",
+             "align wire needs Free and a discarded wire: the FSM is in Align wire and no discarded wire exists"},
+            {"", "align wire needs Free: the FSM is in Point locked", "align wire needs Free: the FSM is in Axis locked",
+             "align wire needs Free: the FSM is in Fully locked", "align wire needs Free: the FSM is in Shift wire",
+             "align wire needs Free: the FSM is in Align wire"}};
+        if (r.refusal == physics::FsmRefusal::kNoDiscardedWire) {
+          out->command_reason = c.instance == 0 ? "align wire needs a discarded wire: none is left in the bone"
+                                                : "align wire needs a discarded wire: no discarded wire has this instance";
+        } else {
+          out->command_reason = kWrongState[found >= 0 ? 1 : 0][static_cast<int>(s->fsm)];
+        }
         return;
       }
       if (s->drill.wire_id != 0) {

@@ -70,18 +70,20 @@ inline std::string Describe(const kwsim_ToolState& s) {
 
 inline void Fill(kwsim_FsmTransition* s, uint32_t k, SampleStorage*) {
   *s = {};
-  s->seq = k; s->stamp_ns = 7ull * k; s->sim_time_s = k * 0.5; s->number = kwsim_TRANSITION_12_INCIDENCE_EXCEEDED;
+  s->seq = k; s->attempt_id = k + 2; s->stamp_ns = 7ull * k; s->sim_time_s = k * 0.5;
+  s->number = kwsim_TRANSITION_12_INCIDENCE_EXCEEDED;
   s->from_state = kwsim_DRILL_POINT_LOCKED; s->to_state = kwsim_DRILL_FREE; s->cause = kwsim_CAUSE_CONDITION;
   s->wire_tip_m = Vec(k, 1); s->depth_m = 0.001 * k; s->incidence_angle_rad = 0.9;
 }
 inline std::string Describe(const kwsim_FsmTransition& s) {
-  return Text()("seq", s.seq)("stamp", s.stamp_ns)("t", s.sim_time_s)("n", s.number)("from", s.from_state)("to", s.to_state)
+  return Text()("seq", s.seq)("attempt", s.attempt_id)("stamp", s.stamp_ns)("t", s.sim_time_s)("n", s.number)("from", s.from_state)("to", s.to_state)
       ("cause", s.cause)("tip", s.wire_tip_m)("depth", s.depth_m)("inc", s.incidence_angle_rad).str();
 }
 
 inline void Fill(kwsim_Scene* s, uint32_t k, SampleStorage* st) {
   *s = {};
-  s->schema_version = kwsim_SCHEMA_VERSION; s->revision = k;
+  s->schema_version = kwsim_SCHEMA_VERSION; s->revision = k; s->session_id = 0xabcdef0123456789ull + k;
+  s->attempt_id = k + 1;
   std::snprintf(s->scenario_name, sizeof s->scenario_name, "scenario-%u", k);
   s->volume.dims[0] = 400; s->volume.dims[1] = 800; s->volume.dims[2] = 160; s->volume.voxel_size_m = 2.5e-4;
   s->volume.brick_edge = 16; s->volume.brick_dims[0] = 25; s->volume.brick_dims[1] = 50; s->volume.brick_dims[2] = 10;
@@ -112,7 +114,7 @@ inline void Fill(kwsim_Scene* s, uint32_t k, SampleStorage* st) {
 }
 inline std::string Describe(const kwsim_Scene& s) {
   Text t;
-  t("schema", s.schema_version)("rev", s.revision)("name", s.scenario_name)("dims0", s.volume.dims[0])("dims2", s.volume.dims[2])
+  t("schema", s.schema_version)("session", s.session_id)("attempt", s.attempt_id)("rev", s.revision)("name", s.scenario_name)("dims0", s.volume.dims[0])("dims2", s.volume.dims[2])
    ("vox", s.volume.voxel_size_m)("edge", s.volume.brick_edge)("bd1", s.volume.brick_dims[1])("stored", s.volume.stored_bricks)
    ("vpose", s.volume.volume_pose);
   for (uint32_t i = 0; i < s.bones._length; ++i)
@@ -130,7 +132,7 @@ inline std::string Describe(const kwsim_Scene& s) {
 
 inline void Fill(kwsim_VolumeChunk* s, uint32_t k, SampleStorage* st) {
   *s = {};
-  s->brick_id = k; s->scene_revision = 2; s->edit_seq = k * 3; s->raw_bytes = 8192;
+  s->brick_id = k; s->attempt_id = 2; s->edit_seq = k * 3; s->raw_bytes = 8192;
   s->compression = kwsim_COMPRESSION_ZSTD; s->brick_hash = 0x1234567890abcdefull ^ k;
   st->bytes.resize(3000 + k % 100);
   for (size_t i = 0; i < st->bytes.size(); ++i) st->bytes[i] = static_cast<uint8_t>((i * 31 + k) & 0xff);
@@ -139,19 +141,19 @@ inline void Fill(kwsim_VolumeChunk* s, uint32_t k, SampleStorage* st) {
 inline std::string Describe(const kwsim_VolumeChunk& s) {
   uint64_t sum = 0;
   for (uint32_t i = 0; i < s.data._length; ++i) sum = sum * 131 + s.data._buffer[i];
-  return Text()("id", s.brick_id)("rev", s.scene_revision)("edit", s.edit_seq)("raw", s.raw_bytes)("comp", s.compression)
+  return Text()("id", s.brick_id)("attempt", s.attempt_id)("edit", s.edit_seq)("raw", s.raw_bytes)("comp", s.compression)
       ("hash", s.brick_hash)("len", s.data._length)("sum", sum).str();
 }
 
 inline void Fill(kwsim_VoxelEdit* s, uint32_t k, SampleStorage* st) {
   *s = {};
-  s->seq = k; s->scene_revision = 1; s->sim_time_s = k * 0.01; s->removed_bone_m3 = 1e-9 * k; s->volume_hash = 99ull * k;
+  s->seq = k; s->attempt_id = 1; s->sim_time_s = k * 0.01; s->removed_bone_m3 = 1e-9 * k; s->volume_hash = 99ull * k;
   st->ids = {k, k + 1, k + 17, 4000};
   s->brick_ids = {4, 4, st->ids.data(), false};
 }
 inline std::string Describe(const kwsim_VoxelEdit& s) {
   Text t;
-  t("seq", s.seq)("rev", s.scene_revision)("t", s.sim_time_s)("rm", s.removed_bone_m3)("hash", s.volume_hash);
+  t("seq", s.seq)("attempt", s.attempt_id)("t", s.sim_time_s)("rm", s.removed_bone_m3)("hash", s.volume_hash);
   for (uint32_t i = 0; i < s.brick_ids._length; ++i) t("id", s.brick_ids._buffer[i]);
   return t.str();
 }
@@ -192,10 +194,12 @@ inline std::string Describe(const kwsim_DeviceInput& s) {
 inline void Fill(kwsim_DeviceWrench* s, uint32_t k, SampleStorage*) {
   *s = {};
   std::snprintf(s->device_id, sizeof s->device_id, "virtuose-%u", k);
-  s->seq = k; s->stamp_ns = 3ull * k; s->force_N = Vec(k, 1); s->torque_Nm = Vec(k, 2);
+  s->seq = k; s->stamp_ns = 3ull * k; s->input_seq = k + 5; s->input_stamp_ns = 11ull * k;
+  s->force_N = Vec(k, 1); s->torque_Nm = Vec(k, 2);
 }
 inline std::string Describe(const kwsim_DeviceWrench& s) {
-  return Text()("dev", s.device_id)("seq", s.seq)("stamp", s.stamp_ns)("F", s.force_N)("T", s.torque_Nm).str();
+  return Text()("dev", s.device_id)("seq", s.seq)("stamp", s.stamp_ns)("in", s.input_seq)("instamp", s.input_stamp_ns)
+      ("F", s.force_N)("T", s.torque_Nm).str();
 }
 
 inline void Fill(kwsim_HandPose* s, uint32_t k, SampleStorage*) {
@@ -229,19 +233,23 @@ inline std::string Describe(const kwsim_XrayImage& s) {
 
 inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {
   *s = {};
+  s->session_id = 77ull + k; s->attempt_id = 4; s->stats_window_s = 1.001;
   s->stamp_ns = k; s->sim_time_s = k; s->clock = kwsim_CLOCK_VIRTUAL; s->realtime_scheduling = false; s->memory_locked = true;
   std::snprintf(s->scheduling_note, sizeof s->scheduling_note, "SCHED_FIFO refused: EPERM");
   s->loop_rate_hz = 1000; s->period_error_p50_us = 3; s->period_error_p99_us = 40; s->period_error_p999_us = 90;
   s->period_error_max_us = 300; s->compute_p50_us = 8; s->compute_p99_us = 20; s->compute_max_us = 60; s->ticks = 1000ull * k;
   s->overruns = 2; s->device_health = kwsim_DEVICE_STALE; std::snprintf(s->device_name, sizeof s->device_name, "sim");
-  s->device_faults = 1; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->volume_hash = 0xfeedull; s->dropped_samples = 5;
+  s->device_faults = 1; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->edit_seq = 41; s->volume_hash = 0xfeedull;
+  s->toolstate_every_ticks = 4; s->toolstate_published = 250ull * k; s->toolstate_dropped = 6; s->dropped_samples = 5;
 }
 inline std::string Describe(const kwsim_ServerStatus& s) {
-  return Text()("stamp", s.stamp_ns)("t", s.sim_time_s)("clock", s.clock)("rt", s.realtime_scheduling)("lock", s.memory_locked)
+  return Text()("session", s.session_id)("attempt", s.attempt_id)("window", s.stats_window_s)("stamp", s.stamp_ns)
+      ("t", s.sim_time_s)("clock", s.clock)("rt", s.realtime_scheduling)("lock", s.memory_locked)
       ("note", s.scheduling_note)("rate", s.loop_rate_hz)("p50", s.period_error_p50_us)("p99", s.period_error_p99_us)
       ("p999", s.period_error_p999_us)("max", s.period_error_max_us)("c50", s.compute_p50_us)("c99", s.compute_p99_us)
       ("cmax", s.compute_max_us)("ticks", s.ticks)("over", s.overruns)("health", s.device_health)("dev", s.device_name)
-      ("faults", s.device_faults)("state", s.state)("rev", s.scene_revision)("hash", s.volume_hash)("drop", s.dropped_samples).str();
+      ("faults", s.device_faults)("state", s.state)("rev", s.scene_revision)("edit", s.edit_seq)("hash", s.volume_hash)("every", s.toolstate_every_ticks)
+      ("tpub", s.toolstate_published)("tdrop", s.toolstate_dropped)("drop", s.dropped_samples).str();
 }
 
 inline void Fill(kwsim_Assessment* s, uint32_t k, SampleStorage* st) {
