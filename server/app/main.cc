@@ -213,7 +213,36 @@ int main(int argc, char** argv) {
 
   const bool realtime = clock == server::ClockMode::kRealtime;
   const auto tick = std::chrono::milliseconds(realtime ? 100 : 20);
-  while (servo->running() && !g_stop) {
+  double wall_s = 0.0;
+  // After the run, --linger keeps DDS up for late joiners and keeps taking
+  // commands: a RESET or LOAD_SCENARIO then runs the scenario again.
+  bool lingering = false;
+  auto linger_until = std::chrono::steady_clock::now();
+  auto restart_finished_run = [&] {
+    if (!lingering) return;
+    lingering = false;
+    auto old_servo = std::move(servo);
+    auto old_device = std::move(sim_device);
+    servo = make_servo();
+    comm->Republish(*model, *state, *servo);
+    old_servo.reset();
+    servo->Start(ticks);
+  };
+  while (!g_stop) {
+    if (!lingering && !servo->running()) {
+      // The run is over (ticks ran out): zero wrench first (Stop writes it).
+      servo->Stop();
+      dev->Write({});
+      drain_events();
+      wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+      if (!comm || o.linger_s <= 0) break;
+      std::printf("kwsim-server: run done; serving DDS for %.1f s more\n", o.linger_s);
+      std::fflush(stdout);
+      lingering = true;
+      linger_until = std::chrono::steady_clock::now() +
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o.linger_s));
+    }
+    if (lingering && std::chrono::steady_clock::now() >= linger_until) break;
     // Wakes at once for a control request (reset, load, parameter), so its
     // reply takes milliseconds, not a poll period.
     server::ControlRequest req;
@@ -240,6 +269,7 @@ int main(int argc, char** argv) {
           have_req = comm->WaitControl(&req, std::chrono::milliseconds(0));
           continue;
         }
+        lingering = false;
         servo->Stop();
         drain_events();
         auto next_state = std::make_unique<sim::SimState>(*next);
@@ -271,7 +301,13 @@ int main(int argc, char** argv) {
         // The reply first: the servo runs on the reset state once resumed;
         // the new attempt's Scene and volume follow.
         comm->Reply(req.command_id, req.client_id, reason.empty(), reason);
-        if (req.kind == server::ControlRequest::Kind::kReset && reason.empty()) comm->Republish(*model, *state, *servo);
+        if (req.kind == server::ControlRequest::Kind::kReset && reason.empty()) {
+          if (lingering) {
+            restart_finished_run();
+          } else {
+            comm->Republish(*model, *state, *servo);
+          }
+        }
         servo->Resume();
       }
       have_req = comm->WaitControl(&req, std::chrono::milliseconds(0));
@@ -290,13 +326,7 @@ int main(int argc, char** argv) {
   servo->Stop();
   dev->Write({});
   drain_events();
-  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  if (comm && o.linger_s > 0) {
-    std::printf("kwsim-server: run done; serving DDS for %.1f s more\n", o.linger_s);
-    std::fflush(stdout);
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.linger_s);
-    while (!g_stop && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  if (!lingering) wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   if (comm) comm->Stop();
   if (o.progress) std::printf("\n");
 
