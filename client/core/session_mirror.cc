@@ -103,11 +103,12 @@ MirrorChanges SessionMirror::Poll(std::chrono::milliseconds timeout) {
     }
   });
   r.status.TakeEach([&](const kwsim_ServerStatus& s, const dds::SampleInfo&) {
-    if (session_id_ != 0 && s.session_id != session_id_ && !r.hold) {
+    if (session_id_ != 0 && s.session_id != session_id_ && !r.hold && !s.stopping) {
       // A restarted server whose Scene is still on its way: hold until it comes.
       r.hold = true;
     }
     if (r.hold) return;
+    stopped_ = s.stopping;
     session_id_ = s.session_id;
     status_ = s;
     pending_status_ = s;
@@ -120,7 +121,7 @@ MirrorChanges SessionMirror::Poll(std::chrono::milliseconds timeout) {
 }
 
 void SessionMirror::UpdateLiveness(MirrorChanges* ch) {
-  const bool alive = readers_->status.AliveWriters() > 0;
+  const bool alive = readers_->status.AliveWriters() > 0 && !stopped_;
   if (alive && liveness_ != Liveness::kAlive) {
     liveness_ = Liveness::kAlive;
     ch->server_up = true;

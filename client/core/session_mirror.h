@@ -7,7 +7,8 @@
 // - the FsmTransition history in seq order (every attempt),
 // - the latest and recent ToolState, and ServerStatus,
 // - server liveness: gone within ~0.5 s (ServerStatus' liveliness lease),
-//   back again, and a new session (server restart) rebuilt from scratch.
+//   at once when it stops cleanly (ServerStatus.stopping), back again, and a
+//   new session (server restart) rebuilt from scratch.
 // Poll() says what changed (which bricks, which transitions are new, ...).
 //
 // Thread: one thread at a time (Poll and the accessors). Not real-time.
@@ -195,6 +196,7 @@ class SessionMirror {
   MirrorOptions options_;
   std::unique_ptr<Readers> readers_;
   Liveness liveness_ = Liveness::kWaiting;
+  bool stopped_ = false;  // the server said it is stopping (ServerStatus.stopping)
   uint64_t session_id_ = 0;
   std::optional<SceneInfo> scene_;
   std::optional<volume::Volume> volume_;

@@ -1,7 +1,8 @@
 // Typed topic, writer and reader over Cyclone's C API.
-// Thread: a Writer or Reader may be used from one thread at a time (the
-// communication thread); never from the 1 kHz servo tick — DDS calls are not
-// real-time safe. Construction/destruction: non-real-time.
+// Thread: Writer::Write may be called from several threads at once (Cyclone's
+// dds_write is thread-safe; kwsim-server's reply writer is shared by three);
+// a Reader from one thread at a time. Never from the 1 kHz servo tick — DDS
+// calls are not real-time safe. Construction/destruction: non-real-time.
 #pragma once
 
 #include <dds/dds.h>

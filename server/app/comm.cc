@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstring>
 #include <map>
+#include <optional>
 
 #include "common/dds/endpoint.h"
 #include "common/validate/validate.h"
@@ -291,7 +292,8 @@ struct CommBridge::Impl {
     options.remote->Push(reading);
   }
 
-  // ---- ToolState publisher thread: every queued tick, as soon as it is queued
+  // ---- publisher thread: every queued tick's ToolState / DeviceWrench and
+  // the servo's command results, as soon as the servo queues them
   void ToolLoop() {
     auto& wake = servo->tool_wake();
     while (!stop) {
@@ -302,6 +304,11 @@ struct CommBridge::Impl {
         any = true;
         if (t.publish_tool) PublishTool(t);
         if (options.remote) PublishWrench(t);
+      }
+      CommandResult r;
+      while (servo->results().TryPop(&r)) {
+        any = true;
+        Reply(r.command_id, r.client_id, r.accepted, r.reason);
       }
       if (!any) wake.Wait(seen, std::chrono::milliseconds(50));
     }
@@ -353,6 +360,7 @@ struct CommBridge::Impl {
   void Loop() {
     auto next_status = Clock::now();
     while (!stop) {
+      TakeAttemptRequest();
       DrainServo();
       const auto now = Clock::now();
       if (now >= next_status) {
@@ -369,7 +377,7 @@ struct CommBridge::Impl {
     }
   }
 
-  // Everything the servo queued: transitions, edits, command results.
+  // What the servo queued for this thread: transitions and edits.
   void DrainServo() {
     {
       // Events: FSM transitions on the reliable event log.
@@ -394,9 +402,6 @@ struct CommBridge::Impl {
     }
     while (PublishEdits()) {
     }
-    // Replies from the servo.
-    CommandResult r;
-    while (servo->results().TryPop(&r)) Reply(r.command_id, r.client_id, r.accepted, r.reason);
   }
 
   // Edited bricks: into the mirror and the hasher; each brick once as a
@@ -436,7 +441,7 @@ struct CommBridge::Impl {
     return true;
   }
 
-  void PublishStatus() {
+  void PublishStatus(bool stopping = false) {
     const LoopStats s = servo->stats().Load();
     const ToolSnapshot snap = servo->tool().Load();
     kwsim_ServerStatus st{};
@@ -470,6 +475,7 @@ struct CommBridge::Impl {
     st.toolstate_published = published.load(std::memory_order_relaxed);
     st.toolstate_dropped = s.tool_dropped;
     st.dropped_samples = s.dropped;
+    st.stopping = stopping;
     status_w.Write(st);
   }
 
@@ -492,16 +498,36 @@ struct CommBridge::Impl {
     return true;
   }
 
-  // A new volume: mirror, hasher and edit numbering restart.
-  void BeginAttempt(const sim::SimModel& m, const sim::SimState& s) {
+  // A new volume: mirror, hasher and edit numbering restart (the servo
+  // paused or stopped: `s` is read here).
+  void PrepareAttempt(const sim::SimModel& m, const sim::SimState& s) {
     model = &m;
     state_for_scene = &s;
     mirror = s.volume;
     hasher = volume::ContentHasher(mirror);
     volume_hash = hasher.Value();
     edit_seq = 0;
-    PublishScene(m, ViewOf(s));
+    ++attempt_id;
+    attempt_view = ViewOf(s);
+    attempt_wires = s.wires;
+    attempt_view.wires = &attempt_wires;
+  }
+  void PublishAttempt() {
+    PublishScene(*model, attempt_view);
     PublishAllBricks();
+  }
+
+  // RESET on the comm thread: the main thread waits only for the copy (servo
+  // paused), not for the publication of the whole volume.
+  void TakeAttemptRequest() {
+    std::unique_lock lock(attempt_mutex);
+    if (!attempt_request) return;
+    DrainServo();  // what is queued belongs to the old attempt
+    PrepareAttempt(*attempt_request->first, *attempt_request->second);
+    attempt_request.reset();
+    lock.unlock();
+    attempt_cv.notify_all();
+    PublishAttempt();
   }
 
   struct DeviceId {
@@ -528,7 +554,12 @@ struct CommBridge::Impl {
   Reader<kwsim_HandPose> hand_r;
   WaitSet rx_waitset;
   Seqlock<DeviceId> device_id;  // receiver → ToolState publisher
-  uint32_t attempt_id = 1;
+  uint32_t attempt_id = 0;
+  SceneView attempt_view{};
+  std::array<sim::PlacedWire, sim::kMaxPlacedWires> attempt_wires{};
+  std::mutex attempt_mutex;
+  std::condition_variable attempt_cv;
+  std::optional<std::pair<const sim::SimModel*, const sim::SimState*>> attempt_request;
   uint32_t scene_revision = 0;
   uint64_t transition_seq = 0;
   uint64_t edit_seq = 0;       // VoxelEdit.seq of this attempt
@@ -555,7 +586,8 @@ CommBridge::CommBridge(const CommOptions& options, const sim::SimModel& model, c
 CommBridge::~CommBridge() { Stop(); }
 
 void CommBridge::Start() {
-  impl_->BeginAttempt(*impl_->model, *impl_->state_for_scene);
+  impl_->PrepareAttempt(*impl_->model, *impl_->state_for_scene);
+  impl_->PublishAttempt();
   volume_hash_ = impl_->volume_hash;
   impl_->StartThreads();
 }
@@ -563,7 +595,11 @@ void CommBridge::Start() {
 void CommBridge::Stop() {
   if (!impl_ || !impl_->StopThreads()) return;
   impl_->DrainServo();     // what the servo left in its queues
-  impl_->PublishStatus();  // the last figures
+  CommandResult r;
+  while (impl_->servo->results().TryPop(&r)) Reply(r.command_id, r.client_id, r.accepted, r.reason);
+  // The last figures, marked: readers see the server gone now, not when its
+  // writers finish lingering for acknowledgements.
+  impl_->PublishStatus(true);
   volume_hash_ = impl_->volume_hash;
   toolstate_published_ = impl_->published.load();
 }
@@ -581,12 +617,21 @@ void CommBridge::Reply(uint64_t command_id, const std::string& client_id, bool a
 }
 
 void CommBridge::Republish(const sim::SimModel& model, const sim::SimState& state, ServoLoop& servo) {
+  if (&servo == impl_->servo && impl_->comm_thread.joinable()) {
+    // RESET: the comm thread takes it between two passes.
+    std::unique_lock lock(impl_->attempt_mutex);
+    impl_->attempt_request.emplace(&model, &state);
+    impl_->attempt_cv.wait(lock, [&] { return !impl_->attempt_request; });
+    return;
+  }
   const bool was_running = impl_->StopThreads();
   // What the old servo still queued belongs to the old attempt.
   impl_->DrainServo();
+  CommandResult r;
+  while (impl_->servo->results().TryPop(&r)) Reply(r.command_id, r.client_id, r.accepted, r.reason);
   impl_->servo = &servo;
-  ++impl_->attempt_id;
-  impl_->BeginAttempt(model, state);
+  impl_->PrepareAttempt(model, state);
+  impl_->PublishAttempt();
   volume_hash_ = impl_->volume_hash;
   if (was_running) impl_->StartThreads();
 }

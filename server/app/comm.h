@@ -1,13 +1,17 @@
 // The DDS side of kwsim-server (docs/protocol.md is the contract). Three
 // threads, none of them real-time:
-// - the ToolState publisher sleeps on the servo's wake signal and writes
-//   every queued tick's ToolState (every Nth tick) and, with a remote device,
-//   its DeviceWrench, so no tick is skipped and none waits on a poll;
+// - the publisher sleeps on the servo's wake signal and writes every queued
+//   tick's ToolState (every Nth tick), with a remote device its DeviceWrench,
+//   and the servo's command results as CommandReply, so no tick is skipped
+//   and no reply waits on a poll;
 // - the receiver sleeps on one waitset over Command, DeviceInput and HandPose
-//   and handles each sample as it arrives (validated at the edge);
-// - the communication thread drains the servo's events, edited bricks and
-//   command results every 0.5 ms (FsmTransition, VolumeChunk + VoxelEdit with
-//   the content hash, CommandReply), and writes Scene and ServerStatus.
+//   and handles each sample as it arrives (validated at the edge; malformed
+//   commands and XRAY_SHOT are answered here, reset/load/parameters go to
+//   the main thread, the rest to the servo);
+// - the communication thread drains the servo's events and edited bricks
+//   every 0.5 ms (FsmTransition, VolumeChunk + VoxelEdit with the content
+//   hash), writes Scene and ServerStatus, and republishes the volume after
+//   a RESET while the servo runs on.
 // They talk to the servo only through its queues and seqlocks (servo.h).
 //
 // Thread: Start/Stop/Republish/WaitControl/Reply from the main thread.

@@ -224,6 +224,8 @@ int main(int argc, char** argv) {
     auto old_servo = std::move(servo);
     auto old_device = std::move(sim_device);
     servo = make_servo();
+    // A new scripted device: its sample numbers restart, so must the watchdog's.
+    if (sim_device) state->watchdog.Reset();
     comm->Republish(*model, *state, *servo);
     old_servo.reset();
     servo->Start(ticks);

@@ -45,6 +45,11 @@ ServoLoop::ServoLoop(const sim::SimModel& model, sim::SimState& state, device::H
 
 ServoLoop::~ServoLoop() { Stop(); }
 
+void ServoLoop::OnStateReplaced() {
+  removed_reported_m3_ = state_.counters.removed_bone_m3;
+  epoch_ns_ = MonoNs() - static_cast<int64_t>(state_.time_s * 1e9);
+}
+
 SchedulingReport ServoLoop::SetUpRealtime() {
   SchedulingReport r;
   // Lock memory so page faults cannot stall a tick.
@@ -228,7 +233,7 @@ void ServoLoop::Tick(double now_s) {
     CopyText(r.reason, sizeof r.reason,
              expired ? "the device has not been trusted for 1 s (stale, non-finite or jumping): command not applied"
                      : (out_.command_accepted ? "" : out_.command_reason));
-    results_.TryPush(r);
+    if (results_.TryPush(r)) tool_wake_.Notify();  // the publisher writes the reply
   }
   for (int i = 0; i < out_.event_count; ++i) {
     EventMessage e;

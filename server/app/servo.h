@@ -157,12 +157,13 @@ class ServoLoop {
 
   // Queues (one producer and one consumer each).
   SpscQueue<CommandMessage, 64>& commands() { return commands_; }          // comm → servo
-  SpscQueue<CommandResult, 64>& results() { return results_; }             // servo → comm
+  SpscQueue<CommandResult, 64>& results() { return results_; }             // servo → publisher (replies)
   SpscQueue<EventMessage, 1024>& events() { return events_; }              // servo → comm
   SpscQueue<BrickMessage, 2048>& bricks() { return bricks_; }              // servo → comm
   SpscQueue<EventMessage, 1024>& events_for_main() { return events_main_; }  // servo → main (log, summary)
   SpscQueue<ToolSample, 512>& tool_samples() { return tool_samples_; }    // servo → ToolState publisher
-  // Bumped after every tick that pushed a ToolSample (the publisher sleeps on it).
+  // Bumped after every tick that pushed a ToolSample or a CommandResult (the
+  // publisher thread sleeps on it).
   WakeSignal& tool_wake() { return tool_wake_; }
   const Seqlock<ToolSnapshot>& tool() const { return tool_; }
   const Seqlock<LoopStats>& stats() const { return stats_; }
@@ -182,7 +183,8 @@ class ServoLoop {
   static constexpr uint64_t kStatsWindowTicks = 1000;
   // Non-RT, servo paused or stopped: the state was reset wholesale (its
   // counters restarted), so per-batch removal restarts from it.
-  void OnStateReplaced() { removed_reported_m3_ = state_.counters.removed_bone_m3; }
+  // Its clock restarted too: the servo clock follows it (real time as well).
+  void OnStateReplaced();
   // Real-time clock: sleep to this long before each deadline, then spin.
   void set_spin_us(double us) { spin_ns_ = static_cast<int64_t>(us * 1e3); }
   // Tests: runs ticks on the calling thread with the virtual clock.

@@ -143,6 +143,13 @@ struct StalenessWatchdog {
 
   // Forget everything (after re-opening a device: its seq restarts).
   void Reset() noexcept;
+  // The server clock jumped by `shift_s` (a scene reset restarts it at 0)
+  // while the device went on: keep its trust, move the remembered times.
+  void Rebase(double shift_s) noexcept {
+    last_trusted_time_s += shift_s;
+    last_new_sample_now_s += shift_s;
+    clean_since_s += shift_s;
+  }
   WatchdogVerdict Check(const DeviceReading& reading, double now_s) noexcept;
 };
 

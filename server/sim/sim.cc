@@ -146,6 +146,7 @@ void RefreshContactTool(const SimModel& model, SimState* s) {
 }
 
 void ResetSimState(const SimModel& model, SimState* s) {
+  const double old_time_s = s->time_s;
   s->time_s = 0.0;
   s->fsm = DrillState::kFree;
   s->ramp = {};
@@ -162,7 +163,9 @@ void ResetSimState(const SimModel& model, SimState* s) {
   const WireSpec* w = model.scenario.FindWire(model.scenario.initial_wire_id);
   s->drill.wire_id = w ? w->id : 0;
   s->drill.free_length_m = w ? MountedFreeLength(*w) : 0.0;
-  s->watchdog.Reset();
+  // The scene restarts, the device does not: a trusted device stays trusted
+  // (no 20 ms re-qualification after every RESET), on the restarted clock.
+  s->watchdog.Rebase(-old_time_s);
   s->recovery = device::RecoveryRamp(s->recovery.duration_s);
   s->last_wrench = {};
   s->last_raw_wrench = {};

@@ -241,6 +241,7 @@ inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {
   s->overruns = 2; s->device_health = kwsim_DEVICE_STALE; std::snprintf(s->device_name, sizeof s->device_name, "sim");
   s->device_faults = 1; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->edit_seq = 41; s->volume_hash = 0xfeedull;
   s->toolstate_every_ticks = 4; s->toolstate_published = 250ull * k; s->toolstate_dropped = 6; s->dropped_samples = 5;
+  s->stopping = true;
 }
 inline std::string Describe(const kwsim_ServerStatus& s) {
   return Text()("session", s.session_id)("attempt", s.attempt_id)("window", s.stats_window_s)("stamp", s.stamp_ns)
@@ -249,7 +250,7 @@ inline std::string Describe(const kwsim_ServerStatus& s) {
       ("p999", s.period_error_p999_us)("max", s.period_error_max_us)("c50", s.compute_p50_us)("c99", s.compute_p99_us)
       ("cmax", s.compute_max_us)("ticks", s.ticks)("over", s.overruns)("health", s.device_health)("dev", s.device_name)
       ("faults", s.device_faults)("state", s.state)("rev", s.scene_revision)("edit", s.edit_seq)("hash", s.volume_hash)("every", s.toolstate_every_ticks)
-      ("tpub", s.toolstate_published)("tdrop", s.toolstate_dropped)("drop", s.dropped_samples).str();
+      ("tpub", s.toolstate_published)("tdrop", s.toolstate_dropped)("drop", s.dropped_samples)("stopping", s.stopping).str();
 }
 
 inline void Fill(kwsim_Assessment* s, uint32_t k, SampleStorage* st) {

@@ -1,1 +1,1 @@
-kwsim_add_test(test_validate SOURCES validate_test.cc LIBS kwsim_validate)
+kwsim_add_test(test_validate SOURCES validate_test.cc readme_parameters_test.cc LIBS kwsim_validate)

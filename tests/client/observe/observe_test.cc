@@ -1,0 +1,131 @@
+// kwsim-observe, the reference client, as an instructor uses it, against a
+// real kwsim-server: started late, killed, restarted — the same history each
+// time; the server stopped — "server gone" within 1 s; four of them at 1 kHz
+// receive every tick, and at 250 Hz exactly every 4th tick.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "tests/server/app/server_fixture.h"
+#include "tests/support/subprocess.h"
+
+namespace kwsim {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+using test::Subprocess;
+
+class ObserveE2E : public test::ServerFixture {
+ protected:
+  std::unique_ptr<Subprocess> Server(std::vector<std::string> args) {
+    args.insert(args.begin(), {test::BinPath("kwsim-server"), "--scenario", scenario_});
+    auto p = std::make_unique<Subprocess>(args);
+    EXPECT_TRUE(p->WaitForLine("kwsim-server: ready", 60s)) << p->output();
+    return p;
+  }
+  static std::unique_ptr<Subprocess> Observe(std::vector<std::string> args) {
+    args.insert(args.begin(), {test::BinPath("kwsim-observe"), "--json"});
+    return std::make_unique<Subprocess>(args);
+  }
+  // The JSON events an observer printed, of one kind (all when empty).
+  static std::vector<nlohmann::json> Events(const Subprocess& p, const std::string& kind = "") {
+    std::vector<nlohmann::json> out;
+    std::istringstream in(p.output());
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty() || line[0] != '{') continue;
+      auto j = nlohmann::json::parse(line, nullptr, false);
+      if (j.is_discarded()) continue;
+      if (kind.empty() || j["event"] == kind) out.push_back(j);
+    }
+    return out;
+  }
+  // (seq, number, sim time) of each transition line.
+  static std::vector<std::tuple<uint64_t, int, double>> History(const Subprocess& p) {
+    std::vector<std::tuple<uint64_t, int, double>> h;
+    for (const auto& j : Events(p, "transition"))
+      h.emplace_back(j["seq"].get<uint64_t>(), j["number"].get<int>(), j["sim_time_s"].get<double>());
+    return h;
+  }
+};
+
+TEST_F(ObserveE2E, StartedLateKilledAndRestartedItShowsTheSameHistoryAndTheServerGoneWithinOneSecond) {
+  auto server = Server({"--clock", "virtual", "--linger", "60"});
+  ASSERT_TRUE(server->WaitForLine("serving DDS", 60s)) << server->output();
+
+  auto first = Observe({});
+  ASSERT_TRUE(first->WaitForLine("\"volume_verified\"", 40s)) << first->output();
+  ASSERT_TRUE(first->WaitForLine("\"status\"", 10s));
+  const auto h1 = History(*first);
+  first->Kill(SIGKILL);
+  first->Wait(5s);
+  ASSERT_EQ(h1.size(), 11u) << first->output();
+  for (size_t i = 0; i < h1.size(); ++i) {
+    EXPECT_EQ(std::get<0>(h1[i]), i + 1);
+    EXPECT_EQ(std::get<1>(h1[i]), static_cast<int>(i + 1));
+  }
+
+  auto second = Observe({});
+  ASSERT_TRUE(second->WaitForLine("\"volume_verified\"", 40s)) << second->output();
+  ASSERT_TRUE(second->WaitForLine("\"status\"", 10s));
+  EXPECT_EQ(History(*second), h1);
+  const auto verified = Events(*second, "volume_verified");
+  ASSERT_FALSE(verified.empty());
+  EXPECT_EQ(verified.front()["volume_hash"], verified.front()["server_hash"]);
+  EXPECT_EQ(verified.front()["volume_hash"].get<std::string>().size(), 18u);  // "0x" + 16 hex digits
+
+  const auto stopped = Clock::now();
+  server->Kill(SIGTERM);
+  ASSERT_TRUE(second->WaitForLine("\"server_gone\"", 5s)) << second->output();
+  const double gone_s = std::chrono::duration<double>(Clock::now() - stopped).count();
+  std::printf("[observe] history of %zu transitions twice; server stopped, 'server gone' after %.3f s\n", h1.size(), gone_s);
+  EXPECT_LE(gone_s, 1.0);
+  EXPECT_EQ(server->Wait(20s), 0);
+  second->Kill(SIGTERM);
+  second->Wait(5s);
+}
+
+TEST_F(ObserveE2E, FourObserversAtOneKilohertzGetEveryTickAndAt250HzEveryFourthTick) {
+  {
+    auto server = Server({"--clock", "realtime", "--duration", "9", "--toolstate-rate", "1000"});
+    std::vector<std::unique_ptr<Subprocess>> observers;
+    for (int i = 0; i < 4; ++i) observers.push_back(Observe({"--duration", "6"}));
+    for (size_t i = 0; i < observers.size(); ++i) {
+      ASSERT_EQ(observers[i]->Wait(30s), 0);
+      const auto exit = Events(*observers[i], "exit");
+      ASSERT_EQ(exit.size(), 1u) << observers[i]->output();
+      const auto received = exit[0]["toolstate_received"].get<uint64_t>();
+      const auto missed = exit[0]["toolstate_missed"].get<uint64_t>();
+      const double fraction = static_cast<double>(received) / static_cast<double>(received + missed);
+      std::printf("[observe] 1 kHz subscriber %zu: %llu received, %llu missed: %.5f\n", i,
+                  static_cast<unsigned long long>(received), static_cast<unsigned long long>(missed), fraction);
+      EXPECT_GE(received, 4000u);  // ~5 s of 1 kHz after discovery
+      EXPECT_GE(fraction, 0.999);
+      EXPECT_EQ(exit[0]["toolstate_off_grid"].get<uint64_t>(), 0u);
+    }
+    EXPECT_EQ(server->Wait(30s), 0);
+  }
+  {
+    auto server = Server({"--clock", "realtime", "--duration", "5"});
+    auto observer = Observe({"--duration", "3"});
+    ASSERT_EQ(observer->Wait(30s), 0);
+    const auto exit = Events(*observer, "exit");
+    ASSERT_EQ(exit.size(), 1u);
+    const auto received = exit[0]["toolstate_received"].get<uint64_t>();
+    std::printf("[observe] 250 Hz: %llu received, %llu missed, %llu off the 4-tick grid\n",
+                static_cast<unsigned long long>(received), exit[0]["toolstate_missed"].get<unsigned long long>(),
+                exit[0]["toolstate_off_grid"].get<unsigned long long>());
+    EXPECT_GE(received, 400u);
+    EXPECT_EQ(exit[0]["toolstate_off_grid"].get<uint64_t>(), 0u);
+    EXPECT_EQ(exit[0]["toolstate_missed"].get<uint64_t>(), 0u);
+    EXPECT_EQ(server->Wait(30s), 0);
+  }
+}
+
+}  // namespace
+}  // namespace kwsim
