@@ -75,10 +75,23 @@ cmd_demo() {
   cmd_setup
   cmd_build
   mkdir -p "$ROOT/out"
+  # Every client that exists runs beside the server, headless, leaving its
+  # output in out/: kwsim-observe (the instructor's view) as JSON lines.
+  log "demo: kwsim-observe watching (out/observe.jsonl)"
+  "$BUILD/bin/kwsim-observe" --json --exit-when-gone --duration 600 >"$ROOT/out/observe.jsonl" &
+  local observe=$!
   log "demo: the default scenario (embedded hand phantom, scripted operator) on kwsim-server, virtual clock, DDS on loopback"
-  "$BUILD/bin/kwsim-server" --scenario default --device sim --clock virtual --progress \
-    --summary-json "$ROOT/out/summary.json" "$@"
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth)"
+  local status=0
+  # --linger 2: the observer gets the final volume and status before the server stops.
+  "$BUILD/bin/kwsim-server" --scenario default --device sim --clock virtual --progress --linger 2 \
+    --summary-json "$ROOT/out/summary.json" "$@" || status=$?
+  # The observer exits when it sees the server stop (code 1 by --exit-when-gone).
+  wait "$observe" || true
+  local verified=no
+  grep -q '"event":"exit".*"volume_verified":true' "$ROOT/out/observe.jsonl" && verified=yes
+  log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events)"
+  return $status
 }
 
 cmd_test() {

@@ -70,6 +70,8 @@ void SessionMirror::ResetSession() {
   pending_edits_.clear();
   pending_status_.reset();
   hash_check_ = {};
+  edits_received_ = edits_verified_ = 0;
+  removed_bone_m3_ = 0.0;
   transitions_.clear();
   transition_gaps_ = 0;
   latest_tool_.reset();
@@ -93,6 +95,8 @@ MirrorChanges SessionMirror::Poll(std::chrono::milliseconds timeout) {
       4096);
   r.edit.TakeEach([&](const kwsim_VoxelEdit& e, const dds::SampleInfo&) {
     if (!scene_ || e.attempt_id != scene_->attempt_id) return;
+    ++edits_received_;
+    removed_bone_m3_ += e.removed_bone_m3;
     pending_edits_.push_back({e.seq, e.volume_hash, std::vector<uint32_t>(e.brick_ids._buffer, e.brick_ids._buffer + e.brick_ids._length)});
   });
   r.fsm.TakeEach([&](const kwsim_FsmTransition& t, const dds::SampleInfo&) {
@@ -187,6 +191,8 @@ void SessionMirror::OnScene(const kwsim_Scene& s, MirrorChanges* ch) {
     newest_edit_seq_ = 0;
     pending_edits_.clear();
     hash_check_ = {};
+    edits_received_ = edits_verified_ = 0;
+    removed_bone_m3_ = 0.0;
     ch->new_attempt = true;
   } else if (volume_) {
     volume_->set_X_WV(X_WV);
@@ -312,7 +318,10 @@ void SessionMirror::CheckHash(MirrorChanges* ch) {
       return id < brick_edit_seq_.size() && brick_edit_seq_[id] != kNever && brick_edit_seq_[id] >= e.seq;
     });
     if (!complete) break;
-    if (newest_edit_seq_ == e.seq && volume_complete()) Compare(e.seq, e.volume_hash, ch);
+    if (newest_edit_seq_ == e.seq && volume_complete()) {
+      Compare(e.seq, e.volume_hash, ch);
+      if (hash_check_.matched) ++edits_verified_;
+    }
     pending_edits_.pop_front();
   }
   // ServerStatus (what a late joiner has): its hash is after its edit_seq.

@@ -153,6 +153,11 @@ class SessionMirror {
     uint64_t our_hash = 0;
   };
   const HashCheck& last_hash_check() const { return hash_check_; }
+  // Live only (VoxelEdit is volatile): this attempt's edits since joining,
+  // how many of them were checked equal to the server's hash, bone removed.
+  uint64_t edits_received() const { return edits_received_; }
+  uint64_t edits_verified() const { return edits_verified_; }
+  double removed_bone_m3() const { return removed_bone_m3_; }
   uint64_t brick_hash_failures() const { return brick_hash_failures_; }  // chunks whose data did not match brick_hash
   const std::string& last_error() const { return last_error_; }
 
@@ -208,6 +213,9 @@ class SessionMirror {
   std::deque<PendingEdit> pending_edits_;
   std::optional<kwsim_ServerStatus> pending_status_;  // status whose edit we have not reached yet
   HashCheck hash_check_;
+  uint64_t edits_received_ = 0;
+  uint64_t edits_verified_ = 0;
+  double removed_bone_m3_ = 0.0;
   uint64_t brick_hash_failures_ = 0;
   std::string last_error_;
   std::vector<Transition> transitions_;

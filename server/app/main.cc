@@ -314,7 +314,7 @@ int main(int argc, char** argv) {
       }
       have_req = comm->WaitControl(&req, std::chrono::milliseconds(0));
     }
-    if (o.progress) {
+    if (o.progress && !lingering) {
       const server::ToolSnapshot snap = servo->tool().Load();
       const double frac = duration > 0 ? std::min(1.0, snap.sim_time_s / duration) : 0.0;
       const int bar = static_cast<int>(frac * 30);

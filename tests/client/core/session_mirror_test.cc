@@ -139,6 +139,32 @@ TEST_F(SessionMirrorE2E, LateJoinersGetEveryTransitionAndTheServersVolumeAfterTh
   EXPECT_EQ(server->Wait(20s), 0) << server->output();
 }
 
+// A mirror that is there from the start sees every VoxelEdit: their removed
+// bone adds up to the server's own count, and their hashes check out.
+TEST_F(SessionMirrorE2E, ALiveMirrorVerifiesTheEditsAndTheirRemovedBoneAddsUpToTheServers) {
+  dds::Participant p({domain_, "", "live"});
+  client::SessionMirror m(p);
+  const std::string summary = (dir_ / "summary.json").string();
+  auto server = Server({"--clock", "virtual", "--linger", "30", "--summary-json", summary});
+  ASSERT_TRUE(server->WaitForLine("serving DDS", 60s));
+  ASSERT_TRUE(PollUntil(m, [&] { return m.transitions().size() == 11 && m.status() && m.status()->edit_seq > 0 &&
+                                        m.newest_edit_seq() == m.status()->edit_seq && m.last_hash_check().matched; },
+                        40s));
+  server->Kill(SIGTERM);
+  ASSERT_EQ(server->Wait(20s), 0);
+  std::ifstream in(summary);
+  const auto j = nlohmann::json::parse(in);
+  const double server_mm3 = j["removed_bone_mm3"].get<double>();
+  std::printf("[mirror] live: %llu VoxelEdits (%llu verified), bone removed %.4f mm^3 (server %.4f mm^3)\n",
+              static_cast<unsigned long long>(m.edits_received()), static_cast<unsigned long long>(m.edits_verified()),
+              m.removed_bone_m3() * 1e9, server_mm3);
+  EXPECT_GT(server_mm3, 1.0);
+  EXPECT_NEAR(m.removed_bone_m3() * 1e9, server_mm3, 1e-6 * server_mm3);
+  EXPECT_EQ(m.edits_received(), m.status()->edit_seq);  // none lost
+  EXPECT_GT(m.edits_verified(), 0u);
+  EXPECT_EQ(j["volume_hash"].get<std::string>(), client::HexHash(m.volume_hash()));
+}
+
 TEST_F(SessionMirrorE2E, AKilledServerIsGoneWithinOneSecondAndARestartIsANewSession) {
   auto server = Server({"--clock", "virtual", "--linger", "60"});
   ASSERT_TRUE(server->WaitForLine("serving DDS", 60s));

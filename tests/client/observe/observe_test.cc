@@ -107,6 +107,10 @@ TEST_F(ObserveE2E, FourObserversAtOneKilohertzGetEveryTickAndAt250HzEveryFourthT
       EXPECT_GE(received, 4000u);  // ~5 s of 1 kHz after discovery
       EXPECT_GE(fraction, 0.999);
       EXPECT_EQ(exit[0]["toolstate_off_grid"].get<uint64_t>(), 0u);
+      // ServerStatus.loop_rate_hz is measured over its window, not the nominal rate.
+      const auto status = Events(*observers[i], "status");
+      ASSERT_FALSE(status.empty());
+      EXPECT_NEAR(status.back()["loop_rate_hz"].get<double>(), 1000.0, 50.0);
     }
     EXPECT_EQ(server->Wait(30s), 0);
   }
