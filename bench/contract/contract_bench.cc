@@ -42,6 +42,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench/support/ddsperf.h"
 #include "bench/support/report.h"
 #include "client/core/command_client.h"
 #include "common/dds/endpoint.h"
@@ -50,6 +51,7 @@
 extern char** environ;
 using kwsim::bench::Quantile;
 using kwsim::bench::Report;
+using kwsim::bench::DdsperfRoundTrip;
 using Json = nlohmann::json;
 
 namespace {
@@ -479,42 +481,6 @@ bool PhaseCommands(const Ctx& c, int commands) {
 
 // ---- 3. remote-device loop --------------------------------------------------
 
-// ddsperf ping/pong (as kwsim-bench-dds runs it) at `rate_hz` with `size`
-// bytes; {p50, p99} in µs (median of the per-second figures, first second
-// dropped), or {-1, -1}.
-std::array<double, 2> DdsperfRoundTrip(const Ctx& c, double seconds, double rate_hz, size_t size, unsigned domain,
-                                       const std::string& config) {
-  setenv("CYCLONEDDS_URI", ("file://" + config).c_str(), 1);
-  const std::string dom = std::to_string(domain);
-  const pid_t pong = Spawn({"ddsperf", "-D", std::to_string(static_cast<int>(seconds) + 2), "-i", dom, "pong"},
-                           "/dev/null", c.Path("ddsperf-pong.err"), true);
-  if (pong < 0) return {-1, -1};
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  // timeout(1) bounds ping even if it never matches.
-  const std::string cmd = "timeout -k 2 " + std::to_string(static_cast<int>(seconds) + 10) + " ddsperf -D " +
-                          std::to_string(static_cast<int>(seconds)) + " -i " + dom + " ping " +
-                          std::to_string(static_cast<int>(rate_hz)) + "Hz size " + std::to_string(size) + " 2>&1";
-  FILE* f = popen(cmd.c_str(), "r");
-  std::vector<double> p50, p99;
-  char line[512];
-  while (f && std::fgets(line, sizeof line, f)) {
-    const char* a = std::strstr(line, " 50% ");
-    const char* b = std::strstr(line, " 99% ");
-    if (a && b) {
-      p50.push_back(std::atof(a + 5));
-      p99.push_back(std::atof(b + 5));
-    }
-  }
-  if (f) pclose(f);
-  Stop(pong, 3.0);
-  if (p50.size() > 1) {  // the first second includes discovery
-    p50.erase(p50.begin());
-    p99.erase(p99.begin());
-  }
-  if (p50.empty()) return {-1, -1};
-  return {Quantile(p50, 0.5), Quantile(p99, 0.5)};
-}
-
 bool PhaseRemote(const Ctx& c, double seconds) {
   using namespace kwsim::dds;
   const std::string tag = "remote";
@@ -630,7 +596,7 @@ bool PhaseRemote(const Ctx& c, double seconds) {
   // DeviceInput in XCDR1: string<32> "bench" (4 + 6, padded to 16), seq,
   // stamp, pose (7 doubles), two Vec3, rpm, two booleans.
   const size_t sample_bytes = 16 + 8 + 8 + 56 + 24 + 24 + 8 + 2;
-  const auto ddsperf = DdsperfRoundTrip(c, std::min(seconds, 10.0) + 1, 1000, sample_bytes, domain, config);
+  const auto ddsperf = DdsperfRoundTrip(std::min(seconds, 10.0) + 1, 1000, sample_bytes, domain, config);
   if (ddsperf[0] < 0)
     std::fprintf(stderr, "kwsim-bench-contract: ddsperf not available or printed nothing (install cyclonedds-tools): see %s\n",
                  c.Path("ddsperf-pong.err").c_str());

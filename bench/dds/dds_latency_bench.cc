@@ -22,6 +22,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench/support/ddsperf.h"
 #include "bench/support/report.h"
 #include "common/dds/endpoint.h"
 
@@ -29,6 +30,7 @@ extern char** environ;
 using namespace kwsim::dds;
 using kwsim::bench::Quantile;
 using kwsim::bench::Report;
+using kwsim::bench::DdsperfRoundTrip;
 
 namespace {
 
@@ -74,40 +76,6 @@ pid_t Spawn(std::vector<std::string> args, bool quiet = false) {
   const int rc = posix_spawnp(&pid, argv[0], &fa, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&fa);
   return rc == 0 ? pid : -1;
-}
-
-// Runs ddsperf ping/pong at the same rate and size; returns {p50, p99} of the
-// per-second round-trip figures (median over the seconds), or {-1,-1}.
-std::array<double, 2> DdsperfRoundTrip(double seconds, double rate_hz, size_t size, unsigned domain,
-                                       const std::string& config) {
-  setenv("CYCLONEDDS_URI", ("file://" + config).c_str(), 1);
-  const std::string dur = std::to_string(static_cast<int>(seconds) + 2);
-  const std::string dom = std::to_string(domain);
-  const pid_t pong = Spawn({"ddsperf", "-D", dur, "-i", dom, "pong"}, true);
-  if (pong < 0) return {-1, -1};
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  const std::string cmd = "ddsperf -D " + std::to_string(static_cast<int>(seconds)) + " -i " + dom + " ping " +
-                          std::to_string(static_cast<int>(rate_hz)) + "Hz size " + std::to_string(size) + " 2>&1";
-  FILE* f = popen(cmd.c_str(), "r");
-  std::vector<double> p50, p99;
-  char line[512];
-  while (f && std::fgets(line, sizeof line, f)) {
-    const char* a = std::strstr(line, " 50% ");
-    const char* b = std::strstr(line, " 99% ");
-    if (a && b) {
-      p50.push_back(std::atof(a + 5));
-      p99.push_back(std::atof(b + 5));
-    }
-  }
-  if (f) pclose(f);
-  kill(pong, SIGTERM);
-  waitpid(pong, nullptr, 0);
-  if (p50.size() > 1) {  // the first second includes discovery
-    p50.erase(p50.begin());
-    p99.erase(p99.begin());
-  }
-  if (p50.empty()) return {-1, -1};
-  return {Quantile(p50, 0.5), Quantile(p99, 0.5)};
 }
 
 }  // namespace

@@ -160,8 +160,9 @@ struct CommBridge::Impl {
     scene.plan.target_m = ToIdl(X_W_plan.Apply(Vec3(0, 0, m.scenario.plan.length_m)));
     scene.plan.max_angle_error_rad = m.scenario.plan.max_angle_error_rad;
     scene.hand_pose = ToIdl(s.X_W_hand);
-    scene.device_max_force_N = m.scenario.device.max_force_peak_N;
-    scene.device_max_torque_Nm = m.scenario.device.max_torque_peak_Nm;
+    // The limits the fixtures render to now (SET_PARAMETER max_force_N / max_torque_Nm).
+    scene.device_max_force_N = m.scenario.fixtures.device.peak_force_N;
+    scene.device_max_torque_Nm = m.scenario.fixtures.device.peak_torque_Nm;
     scene.thrust_scale = m.scenario.drilling.thrust_scale;
     scene_w.Write(scene);
   }
@@ -367,8 +368,7 @@ struct CommBridge::Impl {
         next_status = now + std::chrono::seconds(1);
         PublishStatus();
       }
-      if (scene_dirty) {
-        scene_dirty = false;
+      if (scene_dirty.exchange(false)) {
         // Discarded wires are part of the scene (from the servo's snapshot).
         const ToolSnapshot snap = servo->tool().Load();
         PublishScene(*model, ViewOf(snap));
@@ -569,7 +569,7 @@ struct CommBridge::Impl {
   uint64_t rejected_device_samples = 0;
   uint64_t xray_requests = 0;
   std::atomic<uint64_t> published{0};
-  bool scene_dirty = false;
+  std::atomic<bool> scene_dirty{false};
   std::atomic<bool> stop{false};
   std::thread comm_thread;
   std::thread rx_thread;
@@ -611,6 +611,8 @@ bool CommBridge::WaitControl(ControlRequest* out, std::chrono::milliseconds time
   impl_->control.pop_front();
   return true;
 }
+
+void CommBridge::SceneChanged() { impl_->scene_dirty = true; }
 
 void CommBridge::Reply(uint64_t command_id, const std::string& client_id, bool accepted, const std::string& reason) {
   impl_->Reply(command_id, client_id, accepted, reason);

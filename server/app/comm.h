@@ -60,6 +60,8 @@ class CommBridge {
   void Stop();
   // Main thread: waits up to `timeout` for a control request (true: *out set).
   bool WaitControl(ControlRequest* out, std::chrono::milliseconds timeout);
+  // Any thread: a parameter the Scene shows changed (a new Scene follows).
+  void SceneChanged();
   // Any thread.
   void Reply(uint64_t command_id, const std::string& client_id, bool accepted, const std::string& reason);
   // Main thread, servo paused or stopped: a new attempt (RESET, or

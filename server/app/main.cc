@@ -139,8 +139,15 @@ int main(int argc, char** argv) {
     remote = std::make_unique<server::RemoteDevice>(model->scenario.device);
     dev = remote.get();
   }
-  const double duration = o.duration_s > 0 ? o.duration_s : (o.device == "sim" ? model->scenario.duration_s : 0.0);
-  const uint64_t ticks = duration > 0 ? static_cast<uint64_t>(duration / model->dt_s + 0.5) : 0;
+  // Run length: --duration, else the scenario's own (for the scripted
+  // device); recomputed when LOAD_SCENARIO brings another scenario.
+  double duration = 0.0;
+  uint64_t ticks = 0;
+  auto set_run_length = [&] {
+    duration = o.duration_s > 0 ? o.duration_s : (o.device == "sim" ? model->scenario.duration_s : 0.0);
+    ticks = duration > 0 ? static_cast<uint64_t>(duration / model->dt_s + 0.5) : 0;
+  };
+  set_run_length();
 
   signal(SIGINT, OnSignal);
   signal(SIGTERM, OnSignal);
@@ -277,6 +284,7 @@ int main(int argc, char** argv) {
         auto next_state = std::make_unique<sim::SimState>(*next);
         std::swap(model, next);
         std::swap(state, next_state);
+        set_run_length();
         auto old_servo = std::move(servo);
         auto old_device = std::move(sim_device);
         servo = make_servo();
@@ -303,6 +311,7 @@ int main(int argc, char** argv) {
         // The reply first: the servo runs on the reset state once resumed;
         // the new attempt's Scene and volume follow.
         comm->Reply(req.command_id, req.client_id, reason.empty(), reason);
+        if (req.kind == server::ControlRequest::Kind::kSetParameter && reason.empty()) comm->SceneChanged();
         if (req.kind == server::ControlRequest::Kind::kReset && reason.empty()) {
           if (lingering) {
             restart_finished_run();

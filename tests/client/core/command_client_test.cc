@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "client/core/command_client.h"
+#include "client/core/session_mirror.h"
 #include "common/validate/validate.h"
 #include "tests/server/app/server_fixture.h"
 #include "tests/support/subprocess.h"
@@ -22,15 +23,7 @@ using namespace std::chrono_literals;
 using client::CommandClient;
 using test::Subprocess;
 
-class CommandClientE2E : public test::ServerFixture {
- protected:
-  std::unique_ptr<Subprocess> Server(std::vector<std::string> args) {
-    args.insert(args.begin(), {test::BinPath("kwsim-server"), "--scenario", scenario_});
-    auto p = std::make_unique<Subprocess>(args);
-    EXPECT_TRUE(p->WaitForLine("kwsim-server: ready", 60s)) << p->output();
-    return p;
-  }
-};
+class CommandClientE2E : public test::ServerFixture {};
 
 TEST_F(CommandClientE2E, NoServerIsAnErrorWithinTheTimeout) {
   dds::Participant p({domain_, "", "lonely"});
@@ -125,6 +118,27 @@ TEST_F(CommandClientE2E, EveryKindIsAnsweredWithinMillisecondsWhileTheServoRuns)
   }
   server->Kill(SIGTERM);
   EXPECT_EQ(server->Wait(20s), 0) << server->output();
+}
+
+// What the Scene shows of the parameters is what is in force: an accepted
+// SET_PARAMETER writes a new Scene (revision + 1) with the new limit.
+TEST_F(CommandClientE2E, AnAcceptedParameterWritesANewSceneWithTheValueInForce) {
+  auto server = Server({"--clock", "realtime", "--duration", "20"});
+  dds::Participant p({domain_, "", "gui"});
+  client::SessionMirror mirror(p);
+  CommandClient c(p, "test-gui");
+  const auto end = std::chrono::steady_clock::now() + 20s;
+  while (!mirror.scene() && std::chrono::steady_clock::now() < end) mirror.Poll(20ms);
+  ASSERT_TRUE(mirror.scene().has_value());
+  const uint32_t revision = mirror.scene()->revision;
+  EXPECT_DOUBLE_EQ(mirror.scene()->device_max_force_N, 10.0);  // the Virtuose 6D Desktop's peak
+  const auto out = c.Send(CommandClient::SetParameter("max_force_N", 8.0), 2s);
+  ASSERT_TRUE(out.ok()) << out.error << (out.reply ? out.reply->reason : "");
+  while (mirror.scene()->revision == revision && std::chrono::steady_clock::now() < end) mirror.Poll(20ms);
+  EXPECT_EQ(mirror.scene()->revision, revision + 1);
+  EXPECT_DOUBLE_EQ(mirror.scene()->device_max_force_N, 8.0);
+  server->Kill(SIGTERM);
+  EXPECT_EQ(server->Wait(20s), 0);
 }
 
 }  // namespace

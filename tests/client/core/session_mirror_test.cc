@@ -26,12 +26,6 @@ using test::Subprocess;
 
 class SessionMirrorE2E : public test::ServerFixture {
  protected:
-  std::unique_ptr<Subprocess> Server(std::vector<std::string> args) {
-    args.insert(args.begin(), {test::BinPath("kwsim-server"), "--scenario", scenario_});
-    auto p = std::make_unique<Subprocess>(args);
-    EXPECT_TRUE(p->WaitForLine("kwsim-server: ready", 60s)) << p->output();
-    return p;
-  }
   // Polls until `done` holds or the timeout passes.
   static bool PollUntil(client::SessionMirror& m, const std::function<bool()>& done, std::chrono::milliseconds timeout) {
     const auto end = Clock::now() + timeout;

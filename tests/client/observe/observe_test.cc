@@ -23,12 +23,6 @@ using test::Subprocess;
 
 class ObserveE2E : public test::ServerFixture {
  protected:
-  std::unique_ptr<Subprocess> Server(std::vector<std::string> args) {
-    args.insert(args.begin(), {test::BinPath("kwsim-server"), "--scenario", scenario_});
-    auto p = std::make_unique<Subprocess>(args);
-    EXPECT_TRUE(p->WaitForLine("kwsim-server: ready", 60s)) << p->output();
-    return p;
-  }
   static std::unique_ptr<Subprocess> Observe(std::vector<std::string> args) {
     args.insert(args.begin(), {test::BinPath("kwsim-observe"), "--json"});
     return std::make_unique<Subprocess>(args);

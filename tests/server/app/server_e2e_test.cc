@@ -25,16 +25,7 @@ namespace {
 using namespace std::chrono_literals;
 using test::Subprocess;
 
-class ServerE2E : public test::ServerFixture {
- protected:
-  std::unique_ptr<Subprocess> Server(std::vector<std::string> args) {
-    args.insert(args.begin(), {test::BinPath("kwsim-server"), "--scenario", scenario_});
-    auto p = std::make_unique<Subprocess>(args);
-    EXPECT_TRUE(p->WaitForLine("kwsim-server: ready", 60s)) << p->output();
-    return p;
-  }
-
-};
+class ServerE2E : public test::ServerFixture {};
 
 TEST_F(ServerE2E, VirtualClockRunsTheProcedureFasterThanRealTimeAndWritesTheSummary) {
   const std::string summary = (dir_ / "summary.json").string();
@@ -236,9 +227,12 @@ TEST_F(ServerE2E, ClientKilledMidSessionLeavesTheServoUndisturbed) {
   ASSERT_GT(before.ticks, 0u);
   EXPECT_GE(after.ticks, before.ticks + 2500);  // still 1 kHz
   // The dead reader costs the servo nothing: no burst of overruns, and the
-  // period error distribution stays where it was.
+  // period error of the window after the kill stays where it was (the
+  // figures are per 1 s window). Sanitizer builds are too slow for timing.
+#if !defined(__SANITIZE_ADDRESS__)
   EXPECT_LE(after.overruns - before.overruns, 10u);
   EXPECT_LE(after.period_error_p99_us, std::max(2.0 * before.period_error_p99_us, 300.0));
+#endif
   EXPECT_EQ(server->Wait(30s), 0) << server->output();
 }
 

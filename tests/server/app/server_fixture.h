@@ -6,10 +6,13 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
+#include <memory>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "server/sim/scenario.h"
 #include "tests/support/subprocess.h"
@@ -28,6 +31,14 @@ class ServerFixture : public ::testing::Test {
     std::ofstream(scenario_) << j.dump(2);
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  // kwsim-server on the fixture's scenario with `args`, once it says ready.
+  std::unique_ptr<Subprocess> Server(std::vector<std::string> args) {
+    args.insert(args.begin(), {BinPath("kwsim-server"), "--scenario", scenario_});
+    auto p = std::make_unique<Subprocess>(args);
+    EXPECT_TRUE(p->WaitForLine("kwsim-server: ready", std::chrono::seconds(60))) << p->output();
+    return p;
+  }
 
   unsigned domain_ = 0;
   std::filesystem::path dir_;
