@@ -226,12 +226,15 @@ TEST_F(ServerE2E, ClientKilledMidSessionLeavesTheServoUndisturbed) {
               static_cast<unsigned long long>(after.overruns), after.period_error_p99_us);
   ASSERT_GT(before.ticks, 0u);
   EXPECT_GE(after.ticks, before.ticks + 2500);  // still 1 kHz
-  // The dead reader costs the servo nothing: no burst of overruns, and the
-  // period error of the window after the kill stays where it was (the
-  // figures are per 1 s window). Sanitizer builds are too slow for timing.
+  // The dead reader costs the servo nothing. A servo that waited on DDS for
+  // it would overrun hundreds of ticks and show a period error of
+  // milliseconds; this VM alone deschedules even a SCHED_FIFO thread now and
+  // then (0-16 overruns in 3 s, window p99 up to ~300 µs seen without any
+  // kill), so the bounds sit above that noise. The figures are per 1 s
+  // window. Sanitizer builds are too slow for timing.
 #if !defined(__SANITIZE_ADDRESS__)
-  EXPECT_LE(after.overruns - before.overruns, 10u);
-  EXPECT_LE(after.period_error_p99_us, std::max(2.0 * before.period_error_p99_us, 300.0));
+  EXPECT_LE(after.overruns - before.overruns, 50u);
+  EXPECT_LE(after.period_error_p99_us, 1000.0);
 #endif
   EXPECT_EQ(server->Wait(30s), 0) << server->output();
 }
