@@ -36,12 +36,13 @@ cmd_setup() {
     fi
   done
   [ ${#missing[@]} -eq 0 ] && return 0
+  log "setup: ${#missing[@]} Debian packages missing"
   local sudo=""
   if [ "$(id -u)" -ne 0 ]; then
     command -v sudo >/dev/null || { log "need root or sudo to install: ${missing[*]}"; exit 1; }
     sudo="sudo"
   fi
-  log "installing: ${missing[*]}"
+  log "installing (apt-get, a few minutes on a fresh machine): ${missing[*]}"
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 }
@@ -55,10 +56,18 @@ configure() {  # configure DIR [cmake args...]
   fi
 }
 
-# Builds quietly; on failure prints the end of the log and stops.
+# Builds into DIR with the full log in DIR/build.log, printing the build's
+# progress every 10 % (a first build takes minutes on 2 cores); on failure
+# prints the errors and the end of the log and stops.
 build_dir() {  # build_dir DIR
   local log="$1/build.log"
-  if ! cmake --build "$1" -j "$JOBS" >"$log" 2>&1; then
+  log "building $(basename "$1")/ with $JOBS jobs (log: $log)"
+  # The build's own exit status, through the pipe that shows its progress.
+  { local status=0; cmake --build "$1" -j "$JOBS" 2>&1 || status=$?; echo "$status" >"$1/build.rc"; } | tee "$log" |
+    awk '/^\[ *[0-9]+%\]/ { p = substr($0, 2, 4) + 0; if (p >= last + 10) { last = p - p % 10; printf "[kwsim]   %3d %%\n", p > "/dev/stderr"; fflush("/dev/stderr") } }'
+  local rc
+  rc=$(cat "$1/build.rc")
+  if [ "$rc" -ne 0 ]; then
     grep -E "error|Error" -A5 "$log" | head -80 >&2 || true
     tail -20 "$log" >&2
     log "build failed in $1 (full log: $log)"
@@ -67,6 +76,7 @@ build_dir() {  # build_dir DIR
 }
 
 cmd_build() {
+  log "configuring build/ (Release)"
   configure "$BUILD"
   build_dir "$BUILD"
 }

@@ -132,6 +132,8 @@ WatchdogVerdict StalenessWatchdog::Check(const DeviceReading& reading, double no
     if (now_s - clean_since_s + kTimeEpsilon_s >= config.recovery_hold_s) {
       fault = DeviceFault::kNone;
       verdict.recovered = true;
+      verdict.first_trust = !ever_trusted;
+      ever_trusted = true;
     }
   }
   verdict.fault = fault;

@@ -118,6 +118,7 @@ struct WatchdogVerdict {
   DeviceFault fault = DeviceFault::kStale;  // kNone means: render the wrench
   bool fault_started = false;  // this tick went from trusted to faulted
   bool recovered = false;      // this tick the fault ended: start the ramp
+  bool first_trust = false;    // ... and it was the device's first qualification, not a fault ending
 };
 
 // Judges each servo tick whether the latest reading can be trusted. Plain
@@ -137,6 +138,7 @@ struct StalenessWatchdog {
   DeviceFault fault = DeviceFault::kStale;
   double clean_since_s = 0.0;  // server clock since which no trouble was seen
   bool clean = false;
+  bool ever_trusted = false;   // the device qualified once since Reset()
 
   StalenessWatchdog() = default;
   explicit StalenessWatchdog(const WatchdogConfig& c) : config(c) {}

@@ -46,6 +46,14 @@ std::size_t FindPose(const Timeline& timeline, std::size_t from) {
   throw std::invalid_argument(msg.str());
 }
 
+void RequireNonNegative(const char* field, double value) {
+  if (!std::isfinite(value) || value < 0.0) {
+    std::ostringstream msg;
+    msg << "OperatorModel." << field << " must be a finite number >= 0, got " << value;
+    throw std::invalid_argument(msg.str());
+  }
+}
+
 void RequirePositive(const char* field, double value) {
   if (!std::isfinite(value) || value <= 0.0) {
     std::ostringstream msg;
@@ -67,7 +75,8 @@ const char* ToString(CommandKind kind) noexcept {
 }
 
 void OperatorModel::ValidateOrThrow() const {
-  RequirePositive("stiffness_N_per_m", stiffness_N_per_m);
+  // 0: a force-only hand (pushes, no position target) is a legitimate operator.
+  RequireNonNegative("stiffness_N_per_m", stiffness_N_per_m);
   RequirePositive("damping_N_s_per_m", damping_N_s_per_m);
   RequirePositive("rot_stiffness_Nm_per_rad", rot_stiffness_Nm_per_rad);
   RequirePositive("rot_damping_Nm_s_per_rad", rot_damping_Nm_s_per_rad);

@@ -321,8 +321,12 @@ double Drill(const SimModel& m, SimState* s, const Frame& f, const device::Devic
   const double depth_dev = DepthAlong(b, s->X_W_hand, f.p_W_tip);
   const double d0 = b.tip_depth_m;
   const double k_axial = std::max(1.0, s->ramp.current.k_axial_Npm);
-  const double push_N = k_axial * (depth_dev - d0);  // spring compression along the axis
-  const double thrust = std::max(0.0, push_N) * dp.thrust_scale;
+  // Eq 12's thrust is the force "directly received from the haptic device"
+  // (paper section 2.5): the axial part of the wrench the device rendered
+  // last tick, after every limit, times the thrust scale. Pushing harder
+  // than the device can render does not drill faster than its peak allows.
+  const Vec3 axis_W = s->X_W_hand.q * b.axis_H;
+  const double thrust = std::max(0.0, -s->last_wrench.force_N.dot(axis_W)) * dp.thrust_scale;
   const bool rotating = r.drill_button && r.drill_rpm >= m.scenario.fsm.rotation_threshold_rpm;
   // The voxel just ahead of the tip decides what is cut and how fast. Its
   // own density, not a trilinear blend, which would mix in the eroded voxels
@@ -506,7 +510,8 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
     e.fault = verdict.fault;
     Emit(out, e);
   }
-  if (verdict.recovered) {
+  // A device qualifying for the first time did not recover from anything.
+  if (verdict.recovered && !verdict.first_trust) {
     SimEvent e;
     e.kind = SimEventKind::kDeviceRecovered;
     e.time_s = in.now_s;

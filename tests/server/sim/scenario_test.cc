@@ -105,3 +105,21 @@ TEST(Scenario, FileRoundTripKeepsTheSource) {
 
 }  // namespace
 }  // namespace kwsim::sim
+
+namespace kwsim::sim {
+namespace {
+
+// A force-only scripted hand (no position spring, pushes only) is a
+// legitimate operator: the reader and the model's validation agree on it.
+TEST(Scenario, ForceOnlyOperatorIsAccepted) {
+  auto j = nlohmann::json::parse(DefaultScenarioJson());
+  j["operator"]["stiffness_N_per_m"] = 0;
+  const Scenario s = ParseScenario(j.dump(), "force-only.json");
+  EXPECT_EQ(s.op.stiffness_N_per_m, 0.0);
+  EXPECT_NO_THROW(s.op.ValidateOrThrow());
+  j["operator"]["stiffness_N_per_m"] = -1;
+  EXPECT_THROW(ParseScenario(j.dump(), "negative.json"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace kwsim::sim

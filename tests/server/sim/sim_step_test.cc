@@ -68,10 +68,14 @@ TEST_P(PlateDrilling, TakesThicknessOverEq12Feed) {
   }
   ASSERT_GT(t_top, 0);
   ASSERT_GT(t_bottom, 0) << "never got through";
-  const double expected_s = c.thickness_mm * 1e-3 / physics::FeedRate_mps(c.thrust_N, c.rpm, kCorticalRho);
+  // The thrust is what the device renders: a push beyond its peak force
+  // drills at the peak's feed, not faster (paper section 2.5).
+  const double peak_thrust_N = rig.model->scenario.fixtures.device.peak_force_N * scale;
+  const double thrust_N = std::min(c.thrust_N, peak_thrust_N);
+  const double expected_s = c.thickness_mm * 1e-3 / physics::FeedRate_mps(thrust_N, c.rpm, kCorticalRho);
   const double measured_s = t_bottom - t_top;
-  std::printf("[plate] x=%.2f mm F=%.1f N N=%.0f rpm: measured %.3f s, x/f %.3f s, ratio %.4f\n", c.thickness_mm,
-              c.thrust_N, c.rpm, measured_s, expected_s, measured_s / expected_s);
+  std::printf("[plate] x=%.2f mm pushed %.1f N (rendered at most %.1f) N=%.0f rpm: measured %.3f s, x/f %.3f s, ratio %.4f\n",
+              c.thickness_mm, c.thrust_N, peak_thrust_N, c.rpm, measured_s, expected_s, measured_s / expected_s);
   EXPECT_NEAR(measured_s / expected_s, 1.0, 0.05);
   // The bore was eroded through: no cortical voxel is left on the axis.
   EXPECT_EQ(rig.state.volume.LabelAt({0, 0, -c.thickness_mm * 0.5e-3}), volume::Tissue::kAir);
@@ -82,7 +86,9 @@ TEST_P(PlateDrilling, TakesThicknessOverEq12Feed) {
 
 INSTANTIATE_TEST_SUITE_P(ThreeTriples, PlateDrilling,
                          ::testing::Values(PlateCase{1.5, 20.0, 1500.0}, PlateCase{2.5, 15.0, 1800.0},
-                                           PlateCase{2.0, 25.0, 1200.0}));
+                                           PlateCase{2.0, 25.0, 1200.0},
+                                           // 15 N at the handle against the desktop device's 10 N peak
+                                           PlateCase{2.0, 30.0, 1500.0}));
 
 TEST(SimStep, NoProgressWithoutRotation) {
   PlateRig rig(2e-3, 0.1e-3);
@@ -182,6 +188,16 @@ TEST(SimStep, NonFiniteDevicePoseGivesZeroWrenchAndAFaultEvent) {
   EXPECT_GT(last.norm(), 1.0);
   EXPECT_LE(max_step, 0.05);
   EXPECT_NE(rig.d.First(SimEventKind::kDeviceRecovered), nullptr);
+}
+
+// The watchdog's first qualification of a device (20 ms of good samples) is
+// not a recovery: no device_recovered event without a fault before it.
+TEST(SimStep, AFreshDeviceQualifiesWithoutARecoveredEvent) {
+  PlateRig rig(2e-3, 0.1e-3);
+  for (int k = 0; k < 100; ++k) rig.d.Step(ReadingWithTip({0, 0, 5e-3}, -Vec3::UnitZ(), rig.L()));
+  EXPECT_EQ(rig.d.out.fault, device::DeviceFault::kNone);  // trusted by now
+  EXPECT_EQ(rig.d.First(SimEventKind::kDeviceFault), nullptr);
+  EXPECT_EQ(rig.d.First(SimEventKind::kDeviceRecovered), nullptr);
 }
 
 TEST(SimStep, StaleDeviceGivesZeroWrenchWithin5ms) {
