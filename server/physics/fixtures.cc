@@ -256,4 +256,27 @@ Wrench Saturate(const Wrench& w, const DeviceLimits& limits) noexcept {
   return {scale * w.force_N, scale * w.torque_Nm};
 }
 
+Wrench SaturateRows(const Wrench& w, const DeviceLimits& limits) noexcept {
+  if (!AllFinite(w)) return Wrench{};
+  const double f = w.force_N.norm();
+  const double t = w.torque_Nm.norm();
+  const double sf = f > limits.peak_force_N ? limits.peak_force_N / f : 1.0;
+  const double st = t > limits.peak_torque_Nm ? limits.peak_torque_Nm / t : 1.0;
+  return {sf * w.force_N, st * w.torque_Nm};
+}
+
+Wrench SaturateFor(DrillState state, const Wrench& w, const DeviceLimits& limits) noexcept {
+  switch (state) {
+    case DrillState::kFree:
+    case DrillState::kPointLocked:
+      return Saturate(w, limits);
+    case DrillState::kAxisLocked:
+    case DrillState::kFullyLocked:
+    case DrillState::kShiftWire:
+    case DrillState::kAlignWire:
+      return SaturateRows(w, limits);
+  }
+  return Saturate(w, limits);
+}
+
 }  // namespace kwsim::physics

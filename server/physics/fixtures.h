@@ -186,4 +186,14 @@ Wrench FixtureWrench(DrillState state, const FixtureInput& in) noexcept;
 // the tip). A non-finite input gives zero.
 Wrench Saturate(const Wrench& w, const DeviceLimits& limits) noexcept;
 
+// Force and torque each clipped to its own peak: the independent rows of
+// Eqs 6, 9, 10 and 11, where twisting the handle must not weaken the
+// translational lock or the felt thrust. A non-finite input gives zero.
+Wrench SaturateRows(const Wrench& w, const DeviceLimits& limits) noexcept;
+
+// The saturation each state's fixture needs: one common factor where one
+// force at one point makes the wrench (Free's contact, Eq 2's tip force in
+// Point locked), per row for the others.
+Wrench SaturateFor(DrillState state, const Wrench& w, const DeviceLimits& limits) noexcept;
+
 }  // namespace kwsim::physics

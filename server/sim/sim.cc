@@ -717,7 +717,7 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
   s->drill.bumpless_offset.torque_Nm *= m.bumpless_decay;
   s->last_raw_wrench = blended;
 
-  Wrench w = physics::Saturate(blended, fix.device);
+  Wrench w = physics::SaturateFor(s->fsm, blended, fix.device);
   w = s->recovery.Gate(verdict, w, dt);
   const double step = (w.force_N - s->last_wrench.force_N).norm();
   if (s->counters.ticks > 1) s->counters.max_force_step_N = std::max(s->counters.max_force_step_N, step);

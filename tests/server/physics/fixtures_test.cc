@@ -322,6 +322,27 @@ TEST(PhysicsFixtures, Eq7RampRemovesTheForceJerk) {
   EXPECT_LT(max_step, 0.05);
 }
 
+// Eqs 6, 9, 10: independent rows. Twisting the handle to 4x the peak torque
+// leaves the 6 N lock force whole (one common factor would cut it to 1.5 N).
+TEST(PhysicsFixtures, SaturateRowsClipsForceAndTorqueIndependently) {
+  DeviceLimits lim;  // 10 N, 0.5 N·m
+  Wrench w = SaturateRows({Vec3(0, 0, -6), Vec3(2, 0, 0)}, lim);
+  EXPECT_NEAR(w.force_N.z(), -6.0, 1e-12);
+  EXPECT_NEAR(w.torque_Nm.norm(), 0.5, 1e-12);
+  EXPECT_NEAR(w.torque_Nm.x(), 0.5, 1e-12);  // direction kept
+  w = SaturateRows({Vec3(30, 40, 0), Vec3(0, 0, 0.1)}, lim);
+  EXPECT_NEAR(w.force_N.norm(), 10.0, 1e-12);
+  EXPECT_NEAR(w.torque_Nm.z(), 0.1, 1e-12);  // under its peak: untouched
+  EXPECT_TRUE(SaturateRows({Vec3(std::nan(""), 0, 0), Vec3::Zero()}, lim).force_N.isZero());
+  // Which states clip per row: the independent-row fixtures.
+  const Wrench twisted{Vec3(0, 0, -6), Vec3(2, 0, 0)};
+  for (DrillState s : {DrillState::kAxisLocked, DrillState::kFullyLocked, DrillState::kShiftWire, DrillState::kAlignWire})
+    EXPECT_NEAR(SaturateFor(s, twisted, lim).force_N.norm(), 6.0, 1e-12) << static_cast<int>(s);
+  // Eq 2's single tip force (and Free's contact) keep one factor: the screw axis stays.
+  for (DrillState s : {DrillState::kFree, DrillState::kPointLocked})
+    EXPECT_NEAR(SaturateFor(s, twisted, lim).force_N.norm(), 6.0 * 0.25, 1e-12) << static_cast<int>(s);
+}
+
 TEST(PhysicsFixtures, SaturateKeepsDirectionAndHandlesNonFinite) {
   const DeviceLimits lim;  // 10 N, 0.5 N·m
   // |F| = |(30, 40, 0)| = 50 N → factor 0.2 → (6, 8, 0), |F| = 10 N; the
