@@ -60,6 +60,8 @@ void DeviceLimits::ValidateOrThrow() const {
   if (continuous_torque_Nm > peak_torque_Nm) {
     ThrowField("DeviceLimits", "continuous_torque_Nm", "<= peak_torque_Nm", continuous_torque_Nm);
   }
+  RequirePositive("DeviceLimits", "peak_time_s", peak_time_s);
+  if (!(derate_from >= 0.0 && derate_from < 1.0)) ThrowField("DeviceLimits", "derate_from", "in [0, 1)", derate_from);
 }
 
 void FixtureParams::ValidateOrThrow() const {

@@ -39,9 +39,13 @@ struct FsmModel {
 struct DeviceLimits {
   // Virtuose 6D Desktop: 10 N peak, 3 N continuous (paper section 4).
   double peak_force_N = 10.0;
-  // Thermal limit, for the server's long-term supervision; Saturate() does
-  // not use it (it clips each tick to the peak only).
+  // Thermal limit, supervised by server/device/thermal.h (I²t): the peak is
+  // available for peak_time_s from cold, then the force glides to this.
   double continuous_force_N = 3.0;
+  // ASSUMPTION (no data sheet here): 10 s at the peak from cold; derating
+  // starts at 70 % of the thermal capacity.
+  double peak_time_s = 10.0;
+  double derate_from = 0.7;
   // ASSUMPTION (no data sheet in this repository; same value as
   // server/device's DeviceSpec): 0.5 N·m peak, 0.2 N·m continuous.
   double peak_torque_Nm = 0.5;

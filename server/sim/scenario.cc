@@ -118,13 +118,45 @@ void ReadWires(const JsonReader& r, Scenario* s) {
   }
 }
 
-void ReadDevice(const JsonReader& r, Scenario* s) {
-  r.RejectUnknown({"name", "peak_force_N", "continuous_force_N", "peak_torque_Nm", "thrust_scale", "mass_kg",
-                   "damping_N_s_per_m", "friction_N", "stale_after_ms"});
+// Device profiles (DESIGN section 6): the limits the server keeps. Explicit
+// fields in the scenario override the profile's; "generic" has none and
+// needs them all.
+void ApplyDeviceProfile(const JsonReader& profile, const JsonReader& device, Scenario* s) {
   auto& d = s->device;
+  const std::string name = profile.String();
+  if (name == "virtuose-6d-desktop") {
+    // Paper section 4: 3 N continuous, 10 N peak.
+    d.name = "Haption Virtuose 6D Desktop";
+    d.max_force_peak_N = 10.0;
+    d.max_force_continuous_N = 3.0;
+    d.max_torque_peak_Nm = 0.5;
+  } else if (name == "virtuose-6d") {
+    // Paper section 4: the stronger device, 9.5 N continuous, 35 N peak.
+    // ASSUMPTION (no data sheet here): 3 N·m peak torque.
+    d.name = "Haption Virtuose 6D";
+    d.max_force_peak_N = 35.0;
+    d.max_force_continuous_N = 9.5;
+    d.max_torque_peak_Nm = 3.0;
+  } else if (name == "generic") {
+    d.name = "generic";
+    for (const char* k : {"peak_force_N", "continuous_force_N", "peak_torque_Nm"})
+      if (!device.Optional(k)) device.Fail(std::string("profile 'generic' needs explicit limits: ") + k + " is missing", false);
+  } else {
+    profile.Fail("unknown device profile (expected virtuose-6d-desktop, virtuose-6d or generic)");
+  }
+}
+
+void ReadDevice(const JsonReader& r, Scenario* s) {
+  r.RejectUnknown({"profile", "name", "peak_force_N", "continuous_force_N", "peak_torque_Nm", "peak_time_s",
+                   "thrust_scale", "mass_kg", "damping_N_s_per_m", "friction_N", "stale_after_ms"});
+  auto& d = s->device;
+  if (auto p = r.Optional("profile")) ApplyDeviceProfile(*p, r, s);
   if (auto n = r.Optional("name")) d.name = n->String();
   d.max_force_peak_N = r.NumberOr("peak_force_N", d.max_force_peak_N, 0.5, 50);
   d.max_force_continuous_N = r.NumberOr("continuous_force_N", d.max_force_continuous_N, 0.1, 50);
+  if (d.max_force_continuous_N > d.max_force_peak_N)
+    r.Required(r.Optional("continuous_force_N") ? "continuous_force_N" : "peak_force_N")
+        .Fail("the continuous force must not exceed the peak force");
   d.max_torque_peak_Nm = r.NumberOr("peak_torque_Nm", d.max_torque_peak_Nm, 0.01, 5);
   s->drilling.thrust_scale = r.NumberOr("thrust_scale", s->drilling.thrust_scale, 0.5, 5.0);
   s->sim_device.mass_kg = r.NumberOr("mass_kg", s->sim_device.mass_kg, 0.01, 5.0);
@@ -134,6 +166,8 @@ void ReadDevice(const JsonReader& r, Scenario* s) {
   s->fixtures.device.peak_force_N = d.max_force_peak_N;
   s->fixtures.device.continuous_force_N = d.max_force_continuous_N;
   s->fixtures.device.peak_torque_Nm = d.max_torque_peak_Nm;
+  s->fixtures.device.continuous_torque_Nm = std::min(s->fixtures.device.continuous_torque_Nm, d.max_torque_peak_Nm);
+  s->fixtures.device.peak_time_s = r.NumberOr("peak_time_s", s->fixtures.device.peak_time_s, 0.1, 3600.0);
 }
 
 void ReadFsm(const JsonReader& r, Scenario* s) {

@@ -522,6 +522,10 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
     s->recovery.Hold();
     out->wrench = {};
     s->last_wrench = {};
+    // Nothing rendered: the actuators cool.
+    s->thermal = device::ThermalStep(m.scenario.fixtures.device, s->thermal, 0.0, m.dt_s);
+    out->continuous_load = device::ThermalLoad(m.scenario.fixtures.device, s->thermal);
+    out->force_limit_N = device::ThermalAllowedForce_N(m.scenario.fixtures.device, s->thermal);
     return;
   }
 
@@ -717,8 +721,15 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
   s->drill.bumpless_offset.torque_Nm *= m.bumpless_decay;
   s->last_raw_wrench = blended;
 
-  Wrench w = physics::SaturateFor(s->fsm, blended, fix.device);
+  // The device's peak, lowered smoothly by the continuous-force supervision.
+  physics::DeviceLimits limits = fix.device;
+  limits.peak_force_N = device::ThermalAllowedForce_N(fix.device, s->thermal);
+  Wrench w = physics::SaturateFor(s->fsm, blended, limits);
   w = s->recovery.Gate(verdict, w, dt);
+  s->thermal = device::ThermalStep(fix.device, s->thermal, w.force_N.norm(), dt);
+  out->continuous_load = device::ThermalLoad(fix.device, s->thermal);
+  out->force_limit_N = limits.peak_force_N;
+  if (limits.peak_force_N < fix.device.peak_force_N - 1e-9) s->counters.derated_s += dt;
   const double step = (w.force_N - s->last_wrench.force_N).norm();
   if (s->counters.ticks > 1) s->counters.max_force_step_N = std::max(s->counters.max_force_step_N, step);
   s->last_wrench = w;

@@ -28,6 +28,7 @@
 #include "common/volume/volume.h"
 #include "server/contact/contact_world.h"
 #include "server/device/device.h"
+#include "server/device/thermal.h"
 #include "server/physics/fixtures.h"
 #include "server/physics/fsm.h"
 #include "server/sim/scenario.h"
@@ -88,6 +89,7 @@ struct SimCounters {
   double max_force_step_N = 0.0;  // largest |ΔF| between two ticks
   double removed_bone_m3 = 0.0;
   double max_depth_m = 0.0;
+  double derated_s = 0.0;         // time the continuous limit held the force below the peak
   uint16_t risk_touched = 0;      // TissueMask of risk labels the tip met
   std::array<uint32_t, 13> transition_count{};  // by number
 };
@@ -115,6 +117,9 @@ struct SimState {
   bool contact_tool_stale = false;      // the mounted wire changed: RefreshContactTool
   device::StalenessWatchdog watchdog;
   device::RecoveryRamp recovery;
+  // The actuators' heat (continuous-force supervision): the device's, so a
+  // RESET does not cool it.
+  device::ThermalState thermal;
   Wrench last_wrench;
   Wrench last_raw_wrench;
   SimCounters counters;
@@ -183,6 +188,10 @@ struct SimOutput {
   double incidence_rad = 0.0;
   device::DeviceFault fault = device::DeviceFault::kNone;
   bool contact = false;
+  // Continuous-force supervision (thermal.h): 0 cold … 1 at the limit, and
+  // the force the device may render now (below the peak: derating).
+  double continuous_load = 0.0;
+  double force_limit_N = 0.0;
 };
 
 // Non-RT. Builds the volume (phantom or file), the meshes and validates.
