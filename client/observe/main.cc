@@ -92,11 +92,14 @@ void PrintStatus(Printer& out, const client::SessionMirror& m) {
     j["thrust_N"] = t->thrust_N;
     j["feed_rate_mps"] = t->feed_rate_mps;
     j["device_health"] = client::ToString(t->device_health);
+    j["force_limit_N"] = t->force_limit_N;
+    j["continuous_load"] = t->continuous_load;
     j["toolstate_received"] = m.tool_received();
     j["toolstate_missed"] = m.tool_missed();
-    line = Fmt("[%7.2f s] %-12s |F| %5.2f N  |T| %6.3f N·m  depth %6.2f mm  %5.0f rpm  thrust %5.1f N  feed %5.2f mm/s",
-               t->sim_time_s, client::ToString(m.state()), f, q, t->depth_m * 1e3, t->drill_rpm, t->thrust_N,
-               t->feed_rate_mps * 1e3);
+    line = Fmt("[%7.2f s] %-12s |F| %5.2f N (limit %4.1f N, load %3.0f %%)  |T| %6.3f N·m  depth %6.2f mm  %5.0f rpm  "
+               "thrust %5.1f N  feed %5.2f mm/s",
+               t->sim_time_s, client::ToString(m.state()), f, t->force_limit_N, t->continuous_load * 100.0, q,
+               t->depth_m * 1e3, t->drill_rpm, t->thrust_N, t->feed_rate_mps * 1e3);
   }
   if (const auto& s = m.status()) {
     j["loop_rate_hz"] = s->loop_rate_hz;

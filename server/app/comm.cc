@@ -353,6 +353,8 @@ struct CommBridge::Impl {
     t.tip_tissue = static_cast<kwsim_TissueLabel>(s.tip_tissue);
     t.incidence_angle_rad = s.incidence_rad;
     t.device_health = Health(s.fault);
+    t.force_limit_N = s.force_limit_N;
+    t.continuous_load = s.continuous_load;
     tool_w.Write(t);
     published.fetch_add(1, std::memory_order_relaxed);
   }
@@ -467,6 +469,8 @@ struct CommBridge::Impl {
     st.device_health = Health(snap.out.fault);
     Text(st.device_name, options.remote ? "remote" : "simulated");
     st.device_faults = s.faults;
+    st.force_limit_N = snap.out.force_limit_N;
+    st.continuous_load = snap.out.continuous_load;
     st.state = ToIdl(snap.state);
     st.scene_revision = scene_revision;
     st.edit_seq = edit_seq;

@@ -361,6 +361,7 @@ int main(int argc, char** argv) {
       {"far_cortex_overshoot_mm", state->drill.far_cortex_overshoot_m * 1e3},
       {"removed_bone_mm3", c.removed_bone_m3 * 1e9},
       {"slips", c.slips},
+      {"derated_s", c.derated_s},
       {"device_faults", c.device_faults},
       {"volume_hash", Hex(comm ? comm->volume_hash() : state->volume.ContentHash())},
       {"loop", {{"period_error_p50_us", stats.period_error_p50_us},

@@ -300,6 +300,8 @@ void ServoLoop::Tick(double now_s) {
     t.tip_tissue = out_.tip_tissue;
     t.incidence_rad = out_.incidence_rad;
     t.fault = out_.fault;
+    t.force_limit_N = out_.force_limit_N;
+    t.continuous_load = out_.continuous_load;
     t.input_seq = in_.reading.source_seq;
     t.input_stamp_ns = in_.reading.source_stamp_ns;
     if (tool_samples_.TryPush(t)) tool_wake_.Notify();

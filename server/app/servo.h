@@ -72,6 +72,8 @@ struct ToolSample {
   uint8_t tip_tissue = 0;
   double incidence_rad = 0.0;
   device::DeviceFault fault = device::DeviceFault::kNone;
+  double force_limit_N = 0.0;
+  double continuous_load = 0.0;
   uint64_t input_seq = 0;       // the remote sample this tick read (DeviceInput.seq)
   uint64_t input_stamp_ns = 0;  // and its stamp
 };

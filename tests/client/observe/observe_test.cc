@@ -112,6 +112,12 @@ TEST_F(ObserveE2E, FourObserversAtOneKilohertzGetEveryTickAndAt250HzEveryFourthT
       const auto status = Events(*observers[i], "status");
       ASSERT_FALSE(status.empty());
       EXPECT_NEAR(status.back()["loop_rate_hz"].get<double>(), 1000.0, 50.0);
+      // The continuous-limit supervision reaches the wire: the desktop
+      // device's force limit (10 N cold, never below its 3 N continuous).
+      EXPECT_GE(status.back()["force_limit_N"].get<double>(), 3.0);
+      EXPECT_LE(status.back()["force_limit_N"].get<double>(), 10.0);
+      EXPECT_GE(status.back()["continuous_load"].get<double>(), 0.0);
+      EXPECT_LE(status.back()["continuous_load"].get<double>(), 1.0);
     }
     EXPECT_EQ(server->Wait(30s), 0);
   }

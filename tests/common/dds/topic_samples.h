@@ -59,13 +59,15 @@ inline void Fill(kwsim_ToolState* s, uint32_t k, SampleStorage*) {
   s->drill_button = true; s->lever_pressed = false; s->wire_id = 3; s->wire_free_length_m = 0.07;
   s->depth_m = 0.004; s->thrust_N = 12.5; s->feed_rate_mps = 3e-4; s->tip_density_gcc = 2.4195;
   s->tip_tissue = kwsim_TISSUE_CORTICAL; s->incidence_angle_rad = 0.3; s->device_health = kwsim_DEVICE_RECOVERING;
+  s->force_limit_N = 7.25; s->continuous_load = 0.8125;
 }
 inline std::string Describe(const kwsim_ToolState& s) {
   return Text()("seq", s.seq)("stamp", s.stamp_ns)("t", s.sim_time_s)("state", s.state)("dev", s.device_pose)
       ("drl", s.driller_pose)("v", s.velocity_mps)("w", s.angular_velocity_radps)("tip", s.wire_tip_m)("ax", s.wire_axis)
       ("F", s.force_N)("T", s.torque_Nm)("rpm", s.drill_rpm)("btn", s.drill_button)("lev", s.lever_pressed)
       ("wire", s.wire_id)("len", s.wire_free_length_m)("depth", s.depth_m)("thrust", s.thrust_N)("feed", s.feed_rate_mps)
-      ("rho", s.tip_density_gcc)("tissue", s.tip_tissue)("inc", s.incidence_angle_rad)("health", s.device_health).str();
+      ("rho", s.tip_density_gcc)("tissue", s.tip_tissue)("inc", s.incidence_angle_rad)("health", s.device_health)
+      ("flim", s.force_limit_N)("load", s.continuous_load).str();
 }
 
 inline void Fill(kwsim_FsmTransition* s, uint32_t k, SampleStorage*) {
@@ -239,7 +241,7 @@ inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {
   s->loop_rate_hz = 1000; s->period_error_p50_us = 3; s->period_error_p99_us = 40; s->period_error_p999_us = 90;
   s->period_error_max_us = 300; s->compute_p50_us = 8; s->compute_p99_us = 20; s->compute_max_us = 60; s->ticks = 1000ull * k;
   s->overruns = 2; s->device_health = kwsim_DEVICE_STALE; std::snprintf(s->device_name, sizeof s->device_name, "sim");
-  s->device_faults = 1; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->edit_seq = 41; s->volume_hash = 0xfeedull;
+  s->device_faults = 1; s->force_limit_N = 4.5; s->continuous_load = 0.96875; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->edit_seq = 41; s->volume_hash = 0xfeedull;
   s->toolstate_every_ticks = 4; s->toolstate_published = 250ull * k; s->toolstate_dropped = 6; s->dropped_samples = 5;
   s->stopping = true;
 }
@@ -249,7 +251,7 @@ inline std::string Describe(const kwsim_ServerStatus& s) {
       ("note", s.scheduling_note)("rate", s.loop_rate_hz)("p50", s.period_error_p50_us)("p99", s.period_error_p99_us)
       ("p999", s.period_error_p999_us)("max", s.period_error_max_us)("c50", s.compute_p50_us)("c99", s.compute_p99_us)
       ("cmax", s.compute_max_us)("ticks", s.ticks)("over", s.overruns)("health", s.device_health)("dev", s.device_name)
-      ("faults", s.device_faults)("state", s.state)("rev", s.scene_revision)("edit", s.edit_seq)("hash", s.volume_hash)("every", s.toolstate_every_ticks)
+      ("faults", s.device_faults)("flim", s.force_limit_N)("load", s.continuous_load)("state", s.state)("rev", s.scene_revision)("edit", s.edit_seq)("hash", s.volume_hash)("every", s.toolstate_every_ticks)
       ("tpub", s.toolstate_published)("tdrop", s.toolstate_dropped)("drop", s.dropped_samples)("stopping", s.stopping).str();
 }
 
