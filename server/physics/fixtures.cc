@@ -131,6 +131,16 @@ FixtureGains PointLockedGains(const FixtureParams& p, double wire_length_m) noex
   return g;
 }
 
+FixtureGains ClampToTipBound(const FixtureGains& g, const FixtureParams& p, double wire_length_m) noexcept {
+  FixtureGains out = g;
+  const double L2 = wire_length_m * wire_length_m;
+  if (L2 > 0.0) {
+    out.k_lateral_Npm = std::min(out.k_lateral_Npm, p.k_rot_max_Nmprad / L2);
+    out.b_lateral_Nspm = std::min(out.b_lateral_Nspm, p.b_rot_max_Nmsprad / L2);
+  }
+  return out;
+}
+
 FixtureGains LockedGains(const FixtureParams& p) noexcept {
   return {p.k_trans_max_Npm, p.k_trans_max_Npm, p.k_rot_max_Nmprad,
           p.b_trans_max_Nspm, p.b_trans_max_Nspm, p.b_rot_max_Nmsprad};

@@ -73,6 +73,12 @@ Wrench PointLockedWrench(const FixtureGains& gains, const Vec3& p_W_lock_m, cons
 // started from these into a locked state is continuous in rotation as well.
 FixtureGains PointLockedGains(const FixtureParams& p, double wire_length_m) noexcept;
 
+// Eq 5's bound on gains that may still be ramping: the tip spring's lateral
+// stiffness seen about the control point (K_lat·L²) at most K_R^max, its
+// damping (B_lat·L²) at most B_R^max. PointLockedGains is inside it by
+// construction; a ramp that starts from the locked gains (#10) is not.
+FixtureGains ClampToTipBound(const FixtureGains& g, const FixtureParams& p, double wire_length_m) noexcept;
+
 // Eq 8's target: every gain at its maximum (K_T^max, B_T^max, K_R^max, B_R^max).
 FixtureGains LockedGains(const FixtureParams& p) noexcept;
 

@@ -665,6 +665,10 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
   // Eqs 7–8: the gains glide toward the active state's.
   if (s->fsm == DrillState::kPointLocked) {
     s->ramp.target = physics::PointLockedGains(fix, f.L);
+    // Eq 5 holds in every tick: after #10 the ramp would start from the
+    // locked gains, K_lat·L² = 9.8–28.8 N·m/rad about the control point
+    // against K_R^max = 7.2. The ramp starts (and stays) inside the bound.
+    s->ramp.current = physics::ClampToTipBound(s->ramp.current, fix, f.L);
   } else if (s->fsm != DrillState::kFree) {
     s->ramp.target = physics::LockedGains(fix);
   }

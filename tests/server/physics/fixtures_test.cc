@@ -343,6 +343,26 @@ TEST(PhysicsFixtures, SaturateRowsClipsForceAndTorqueIndependently) {
     EXPECT_NEAR(SaturateFor(s, twisted, lim).force_N.norm(), 6.0 * 0.25, 1e-12) << static_cast<int>(s);
 }
 
+// Eq 5's bound for a ramp in progress, by hand: L = 70 mm, K_R^max = 7.2
+// N·m/rad → K_lat ≤ 7.2 / 0.0049 = 1469.39 N/m; the locked 2000 N/m is cut,
+// a gain already inside is kept, and L = 0 (no wire) changes nothing.
+TEST(PhysicsFixtures, ClampToTipBoundKeepsTheRampInsideEq5) {
+  FixtureParams p;
+  p.k_trans_max_Npm = 2000.0;
+  p.k_rot_max_Nmprad = 7.2;
+  const FixtureGains locked = LockedGains(p);
+  const FixtureGains g = ClampToTipBound(locked, p, 0.07);
+  EXPECT_NEAR(g.k_lateral_Npm, 7.2 / 0.0049, 1e-9);
+  EXPECT_NEAR(g.b_lateral_Nspm * 0.0049, std::min(locked.b_lateral_Nspm * 0.0049, p.b_rot_max_Nmsprad), 1e-12);
+  EXPECT_EQ(g.k_axial_Npm, locked.k_axial_Npm);  // the axial spring has no lever about the control point
+  FixtureGains soft = locked;
+  soft.k_lateral_Npm = 1000.0;
+  EXPECT_EQ(ClampToTipBound(soft, p, 0.07).k_lateral_Npm, 1000.0);
+  EXPECT_EQ(ClampToTipBound(locked, p, 0.0).k_lateral_Npm, 2000.0);
+  // The Point-locked target is inside the bound by construction (Eq 5).
+  EXPECT_LE(PointLockedGains(p, 0.07).k_lateral_Npm * 0.0049, 7.2 + 1e-12);
+}
+
 TEST(PhysicsFixtures, SaturateKeepsDirectionAndHandlesNonFinite) {
   const DeviceLimits lim;  // 10 N, 0.5 N·m
   // |F| = |(30, 40, 0)| = 50 N → factor 0.2 → (6, 8, 0), |F| = 10 N; the

@@ -16,6 +16,10 @@ struct ProcedureRun {
   std::vector<Vec3> force;                 // per tick
   std::vector<uint64_t> transition_ticks;  // tick index of each transition
   std::vector<int> numbers;
+  // Eq 5: the largest rotational stiffness about the control point the
+  // fixture asked for in any tick, and in which state.
+  double max_k_rot_cp = 0.0;
+  DrillState max_k_rot_state = DrillState::kFree;
 };
 
 ProcedureRun RunDefault(const Scenario& scenario) {
@@ -24,8 +28,18 @@ ProcedureRun RunDefault(const Scenario& scenario) {
   ProcedureRun run;
   ProcedureOptions opt;
   opt.trace_every = 10;
-  opt.on_tick = [&](const SimState&, const SimOutput& out, const device::SimulatedDevice&) {
+  opt.on_tick = [&](const SimState& st, const SimOutput& out, const device::SimulatedDevice&) {
     run.force.push_back(out.wrench.force_N);
+    // Point locked: the lateral tip spring at lever L (Eq 2); the other
+    // locked states: their rotational rows. Free renders no fixture.
+    const double L = st.drill.free_length_m;
+    const double k = st.fsm == DrillState::kFree          ? 0.0
+                     : st.fsm == DrillState::kPointLocked ? st.ramp.current.k_lateral_Npm * L * L
+                                                          : st.ramp.current.k_rot_Nmprad;
+    if (k > run.max_k_rot_cp) {
+      run.max_k_rot_cp = k;
+      run.max_k_rot_state = st.fsm;
+    }
     for (int i = 0; i < out.event_count; ++i)
       if (out.events[static_cast<size_t>(i)].kind == SimEventKind::kTransition) {
         run.transition_ticks.push_back(run.force.size() - 1);
@@ -55,6 +69,18 @@ double MaxStepAtTransitions(const ProcedureRun& run, int* worst_number = nullptr
 const ProcedureRun& DefaultRun() {
   static const ProcedureRun run = RunDefault(test::CoarseDefaultScenario());
   return run;
+}
+
+// Eq 5's bound holds in every tick of the procedure, through every
+// transition (#10 used to start Point locked from the locked gains).
+TEST(Procedure, RotationalStiffnessAboutTheControlPointNeverExceedsKRmax) {
+  const auto& run = DefaultRun();
+  const double k_rot_max = test::CoarseDefaultScenario().fixtures.k_rot_max_Nmprad;
+  std::printf("[procedure] largest rotational stiffness about the control point %.3f N*m/rad (in state %d), "
+              "K_R^max %.3f\n",
+              run.max_k_rot_cp, static_cast<int>(run.max_k_rot_state), k_rot_max);
+  EXPECT_GT(run.max_k_rot_cp, 0.5 * k_rot_max);  // the locked states do use it
+  EXPECT_LE(run.max_k_rot_cp, k_rot_max * (1.0 + 1e-9));
 }
 
 TEST(Procedure, VisitsAllSixStatesInThePapersOrder) {
