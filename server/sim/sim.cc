@@ -715,9 +715,14 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
   }
   if (!AllFinite(raw)) raw = {};
 
-  // Bumpless transfer: a transition keeps the rendered wrench continuous;
-  // the difference to the new fixture decays within ~0.5 s.
-  if (ev && m.bumpless_decay > 0.0) {
+  // Bumpless transfer between locked states: a transition keeps the
+  // rendered wrench continuous; the difference to the new fixture decays
+  // within ~0.5 s. Into Free (#5, #11, #12) the lock releases at once: Free
+  // renders Eq 1 (plus contact) and nothing else, and the sudden release is
+  // the cue a slip (#12) exists to give.
+  if (s->fsm == DrillState::kFree) {
+    s->drill.bumpless_offset = {};
+  } else if (ev && m.bumpless_decay > 0.0) {
     s->drill.bumpless_offset = {s->last_raw_wrench.force_N - raw.force_N, s->last_raw_wrench.torque_Nm - raw.torque_Nm};
   }
   Wrench blended = raw + s->drill.bumpless_offset;

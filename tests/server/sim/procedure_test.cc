@@ -16,6 +16,7 @@ struct ProcedureRun {
   std::vector<Vec3> force;                 // per tick
   std::vector<uint64_t> transition_ticks;  // tick index of each transition
   std::vector<int> numbers;
+  std::vector<bool> contact;               // per tick: the Free-state contact rendered something
   // Eq 5: the largest rotational stiffness about the control point the
   // fixture asked for in any tick, and in which state.
   double max_k_rot_cp = 0.0;
@@ -30,6 +31,7 @@ ProcedureRun RunDefault(const Scenario& scenario) {
   opt.trace_every = 10;
   opt.on_tick = [&](const SimState& st, const SimOutput& out, const device::SimulatedDevice&) {
     run.force.push_back(out.wrench.force_N);
+    run.contact.push_back(out.contact);
     // Point locked: the lateral tip spring at lever L (Eq 2); the other
     // locked states: their rotational rows. Free renders no fixture.
     const double L = st.drill.free_length_m;
@@ -50,10 +52,15 @@ ProcedureRun RunDefault(const Scenario& scenario) {
   return run;
 }
 
-// Largest per-tick force change from each transition tick to 50 ticks later.
+bool IntoFree(int number) { return number == 5 || number == 11 || number == 12; }
+
+// Largest per-tick force change from each transition tick to 50 ticks later,
+// for the transitions between locked states (into Free the lock releases at
+// once: that step is the cue, not a jerk).
 double MaxStepAtTransitions(const ProcedureRun& run, int* worst_number = nullptr) {
   double worst = 0;
   for (size_t i = 0; i < run.transition_ticks.size(); ++i) {
+    if (IntoFree(run.numbers[i])) continue;
     const uint64_t k0 = run.transition_ticks[i];
     for (uint64_t k = std::max<uint64_t>(k0, 1); k < std::min<uint64_t>(k0 + 50, run.force.size()); ++k) {
       const double step = (run.force[k] - run.force[k - 1]).norm();
@@ -105,6 +112,26 @@ TEST(Procedure, VisitsAllSixStatesInThePapersOrder) {
   std::printf("[procedure] %.0f s simulated in %.2f s wall: %.0fx real time; depth %.2f mm; peak |F| %.2f N\n",
               run.result.sim_time_s, run.result.wall_time_s, run.result.sim_time_s / run.result.wall_time_s,
               run.result.counters.max_depth_m * 1e3, run.result.counters.peak_force_N);
+}
+
+// Into Free (#5, #11) the wrench is Eq 1's in the very tick of the
+// transition: nothing of the released lock is carried into Free.
+TEST(Procedure, IntoFreeTheWrenchIsEq1sAtOnce) {
+  const ProcedureRun& run = DefaultRun();
+  int checked = 0;
+  double largest_N = 0.0;
+  for (size_t i = 0; i < run.transition_ticks.size(); ++i) {
+    if (!IntoFree(run.numbers[i])) continue;
+    for (uint64_t k = run.transition_ticks[i]; k < std::min<uint64_t>(run.transition_ticks[i] + 50, run.force.size()); ++k) {
+      if (run.contact[k]) continue;  // the shaft touching bone: the coupling, not a fixture
+      largest_N = std::max(largest_N, run.force[k].norm());
+      ++checked;
+    }
+  }
+  std::printf("[procedure] into Free: %d contact-free ticks within 50 of #5/#11, largest |F| %.4f N (Eq 1: 0)\n", checked,
+              largest_N);
+  EXPECT_GE(checked, 50);
+  EXPECT_EQ(largest_N, 0.0);
 }
 
 TEST(Procedure, NoForceStepAbove50mNPerTickAtAnyTransition) {

@@ -114,6 +114,12 @@ TEST(SimStep, TiltBeyond45DegreesSlipsWithTransition12) {
   }
   ASSERT_GT(slipped_at_deg, 0) << "no slip";
   EXPECT_NEAR(slipped_at_deg, 45.0, 1.0);
+  // The slip is felt: in the tick of #12 the rendered force is Free's
+  // (Eq 1, or the shaft's contact), not a fading copy of the lock.
+  if (!rig.d.out.contact) {
+    EXPECT_EQ(rig.d.out.wrench.force_N.norm(), 0.0);
+    EXPECT_EQ(rig.d.out.wrench.torque_Nm.norm(), 0.0);
+  }
   EXPECT_EQ(rig.d.Transitions().back(), 12);
   EXPECT_EQ(rig.state.counters.slips, 1u);
   // Still touching at 50°: the tip skids, #1 does not lock it again.
