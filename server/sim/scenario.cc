@@ -279,7 +279,8 @@ Scenario ParseScenario(const std::string& text, const std::string& source) {
   // (plan frame; default 30 mm above the entry).
   const Vec3 tip_plan = root.Optional("start_tip_mm") ? root.Required("start_tip_mm").Vector3(-500, 500, kMm)
                                                       : Vec3(0, 0, -30e-3);
-  const double L = s.FindWire(s.initial_wire_id)->length_m;
+  // The tip is the mounted wire's, not the whole wire's: the chuck holds part of it.
+  const double L = MountedFreeLength(*s.FindWire(s.initial_wire_id));
   const Pose X_W_plan = s.X_W_plan();
   s.device_start_X_W_cp = {X_W_plan.Apply(tip_plan - Vec3(0, 0, L)), X_W_plan.q};
   if (auto t = root.Optional("timeline")) {

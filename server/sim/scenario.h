@@ -7,6 +7,7 @@
 // Thread: non-real-time (parsing allocates and throws).
 #pragma once
 
+#include <algorithm>
 #include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
@@ -28,6 +29,10 @@ struct WireSpec {
   // Trocar tip: #2 fires once the tip is this deep (paper section 2.3.2).
   double cutting_tip_m = 2.0e-3;
 };
+
+// The wire's length between chuck and tip once mounted: the chuck holds
+// 30 mm of it (at most two thirds of a short wire).
+inline double MountedFreeLength(const WireSpec& w) { return std::max(w.length_m - 30e-3, w.length_m / 3.0); }
 
 // The planned wire placement, in the hand frame H (moves with the hand).
 struct DrillPlan {

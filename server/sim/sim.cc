@@ -38,7 +38,6 @@ const WireSpec* MountedWire(const SimModel& m, const SimState& s) {
 
 // The free length a freshly mounted wire has: the chuck grips it 30 mm from
 // its rear end (at least a third of the wire stays in front of the chuck).
-double MountedFreeLength(const WireSpec& w) { return std::max(w.length_m - 30e-3, w.length_m / 3.0); }
 
 int FreeWireSlot(const SimState& s) {
   for (int i = 0; i < kMaxPlacedWires; ++i)

@@ -123,3 +123,26 @@ TEST(Scenario, ForceOnlyOperatorIsAccepted) {
 
 }  // namespace
 }  // namespace kwsim::sim
+
+namespace kwsim::sim {
+namespace {
+
+// start_tip_mm places the tip of the mounted wire (its free length beyond
+// the chuck), in the plan frame: the default's tip starts 30 mm above the
+// planned entry on the planned axis.
+TEST(Scenario, StartTipIsTheMountedWiresTip) {
+  auto j = nlohmann::json::parse(DefaultScenarioJson());
+  j["start_tip_mm"] = {1.0, -2.0, -30.0};
+  const Scenario s = ParseScenario(j.dump(), "start.json");
+  const WireSpec* w = s.FindWire(s.initial_wire_id);
+  ASSERT_NE(w, nullptr);
+  const Pose& X_W_cp = s.device_start_X_W_cp;
+  const Vec3 tip_W = X_W_cp.p_m + X_W_cp.q * Vec3(0, 0, MountedFreeLength(*w));
+  const Vec3 tip_plan = s.X_W_plan().Inverse().Apply(tip_W);
+  EXPECT_NEAR(tip_plan.x(), 1.0e-3, 1e-9);
+  EXPECT_NEAR(tip_plan.y(), -2.0e-3, 1e-9);
+  EXPECT_NEAR(tip_plan.z(), -30.0e-3, 1e-9);
+}
+
+}  // namespace
+}  // namespace kwsim::sim
