@@ -387,10 +387,5 @@ const char* ToString(kwsim_TransitionCause c) {
   return "?";
 }
 
-std::string HexHash(uint64_t v) {
-  char buf[19];
-  std::snprintf(buf, sizeof buf, "0x%016llx", static_cast<unsigned long long>(v));
-  return buf;
-}
 
 }  // namespace kwsim::client

@@ -232,6 +232,6 @@ const char* ToString(kwsim_DrillState s);
 const char* ToString(kwsim_DeviceHealth h);
 const char* ToString(kwsim_TransitionCause c);
 // "0x" + 16 lowercase hex digits: how hashes are written in JSON and text.
-std::string HexHash(uint64_t v);
+using volume::HexHash;
 
 }  // namespace kwsim::client

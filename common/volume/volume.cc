@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -486,6 +487,12 @@ uint64_t CombineBrickHashes(const Eigen::Vector3i& dims, double h_m, std::span<c
 }  // namespace
 
 uint64_t Volume::ContentHash() const { return ContentHasher(*this).Value(); }
+
+std::string HexHash(uint64_t v) {
+  char buf[19];
+  std::snprintf(buf, sizeof buf, "0x%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
 
 ContentHasher::ContentHasher(const Volume& v)
     : dims_(v.dims_vox()), h_(v.voxel_size_m()), brick_hashes_(static_cast<size_t>(v.brick_count())) {

@@ -33,6 +33,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "common/math/spatial.h"
@@ -145,6 +146,10 @@ struct SegmentProbe {
 };
 
 class Volume;
+
+// "0x" + 16 lowercase hex digits: how content and brick hashes are written
+// in JSON and text (a plain JSON number loses digits in jq and JavaScript).
+std::string HexHash(uint64_t v);
 
 // The content hash kept current brick by brick: per-brick hashes in a table,
 // combined on demand (one multiply-xor per brick: ~25 µs for the default

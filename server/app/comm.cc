@@ -306,13 +306,21 @@ struct CommBridge::Impl {
         if (t.publish_tool) PublishTool(t);
         if (options.remote) PublishWrench(t);
       }
-      CommandResult r;
-      while (servo->results().TryPop(&r)) {
-        any = true;
-        Reply(r.command_id, r.client_id, r.accepted, r.reason);
-      }
+      any = DrainResults() || any;
       if (!any) wake.Wait(seen, std::chrono::milliseconds(50));
     }
+  }
+
+  // The servo's command results as CommandReply (the publisher thread's, or
+  // any thread's while the threads are stopped); true when there were some.
+  bool DrainResults() {
+    bool any = false;
+    CommandResult r;
+    while (servo->results().TryPop(&r)) {
+      any = true;
+      Reply(r.command_id, r.client_id, r.accepted, r.reason);
+    }
+    return any;
   }
 
   void PublishWrench(const ToolSample& t) {
@@ -599,8 +607,7 @@ void CommBridge::Start() {
 void CommBridge::Stop() {
   if (!impl_ || !impl_->StopThreads()) return;
   impl_->DrainServo();     // what the servo left in its queues
-  CommandResult r;
-  while (impl_->servo->results().TryPop(&r)) Reply(r.command_id, r.client_id, r.accepted, r.reason);
+  impl_->DrainResults();
   // The last figures, marked: readers see the server gone now, not when its
   // writers finish lingering for acknowledgements.
   impl_->PublishStatus(true);
@@ -633,8 +640,7 @@ void CommBridge::Republish(const sim::SimModel& model, const sim::SimState& stat
   const bool was_running = impl_->StopThreads();
   // What the old servo still queued belongs to the old attempt.
   impl_->DrainServo();
-  CommandResult r;
-  while (impl_->servo->results().TryPop(&r)) Reply(r.command_id, r.client_id, r.accepted, r.reason);
+  impl_->DrainResults();
   impl_->servo = &servo;
   impl_->PrepareAttempt(model, state);
   impl_->PublishAttempt();

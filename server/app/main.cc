@@ -66,12 +66,6 @@ std::string SetParameter(sim::SimModel* m, const std::string& name, double v) {
   return "";
 }
 
-std::string Hex(uint64_t v) {
-  char buf[19];
-  std::snprintf(buf, sizeof buf, "0x%016llx", static_cast<unsigned long long>(v));
-  return buf;
-}
-
 // Random per process: Scene/ServerStatus.session_id tell clients a restart.
 uint64_t NewSessionId() {
   std::random_device rd;
@@ -225,9 +219,10 @@ int main(int argc, char** argv) {
   // commands: a RESET or LOAD_SCENARIO then runs the scenario again.
   bool lingering = false;
   auto linger_until = std::chrono::steady_clock::now();
-  auto restart_finished_run = [&] {
-    if (!lingering) return;
-    lingering = false;
+  // A new servo (and scripted device) on the current model and state, as a
+  // new attempt on the same DDS participant and session; the old servo must
+  // be stopped.
+  auto relaunch_servo = [&] {
     auto old_servo = std::move(servo);
     auto old_device = std::move(sim_device);
     servo = make_servo();
@@ -285,16 +280,10 @@ int main(int argc, char** argv) {
         std::swap(model, next);
         std::swap(state, next_state);
         set_run_length();
-        auto old_servo = std::move(servo);
-        auto old_device = std::move(sim_device);
-        servo = make_servo();
-        // Same participant and session: a new attempt on the new model.
-        comm->Republish(*model, *state, *servo);
-        old_servo.reset();
+        relaunch_servo();
         comm->Reply(req.command_id, req.client_id, true, "");
         std::printf("\nkwsim-server: loaded scenario '%s' (%s)\n", model->scenario.name.c_str(), req.text.c_str());
         std::fflush(stdout);
-        servo->Start(ticks);
       } else {
         servo->Pause();
         std::string reason;
@@ -314,7 +303,8 @@ int main(int argc, char** argv) {
         if (req.kind == server::ControlRequest::Kind::kSetParameter && reason.empty()) comm->SceneChanged();
         if (req.kind == server::ControlRequest::Kind::kReset && reason.empty()) {
           if (lingering) {
-            restart_finished_run();
+            lingering = false;
+            relaunch_servo();
           } else {
             comm->Republish(*model, *state, *servo);
           }
@@ -363,7 +353,7 @@ int main(int argc, char** argv) {
       {"slips", c.slips},
       {"derated_s", c.derated_s},
       {"device_faults", c.device_faults},
-      {"volume_hash", Hex(comm ? comm->volume_hash() : state->volume.ContentHash())},
+      {"volume_hash", volume::HexHash(comm ? comm->volume_hash() : state->volume.ContentHash())},
       {"loop", {{"period_error_p50_us", stats.period_error_p50_us},
                 {"period_error_p99_us", stats.period_error_p99_us},
                 {"period_error_p999_us", stats.period_error_p999_us},

@@ -105,9 +105,9 @@ TEST_F(CommandClientE2E, EveryKindIsAnsweredWithinMillisecondsWhileTheServoRuns)
   ASSERT_EQ(latency_ms["all"].size(), static_cast<size_t>(kCommands));
   for (auto& [kind, v] : latency_ms) {
     std::sort(v.begin(), v.end());
-    const double p50 = v[v.size() / 2], p99 = v[std::min(v.size() - 1, static_cast<size_t>(0.99 * v.size()))];
-    std::printf("[commands] %-14s n %3zu  p50 %6.2f ms  p99 %6.2f ms  max %6.2f ms\n", kind.c_str(), v.size(), p50, p99,
-                v.back());
+    const double p99 = v[std::min(v.size() - 1, static_cast<size_t>(0.99 * v.size()))];
+    std::printf("[commands] %-14s n %4zu  p99 %6.2f ms\n", kind.c_str(), v.size(), p99);
+    EXPECT_GE(v.size(), 10u) << kind;  // every kind was sent and answered
     // The contract is p99 <= 5 ms (kwsim-bench-contract measures it). A reply
     // stuck behind a poll took 7-100 ms, one behind the device's 20 ms
     // re-qualification after a RESET 23 ms: both fail here. Sanitizer builds
