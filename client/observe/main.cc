@@ -110,9 +110,14 @@ void PrintStatus(Printer& out, const client::SessionMirror& m) {
     j["server_device_health"] = client::ToString(s->device_health);
     j["device_faults"] = s->device_faults;
     j["ticks"] = s->ticks;
-    line += Fmt(" | loop %.0f Hz, period p99 %.0f µs, compute p99 %.0f µs, overruns %llu%s | device %s",
+    j["passivity_energy_J"] = s->passivity_energy_J;
+    j["passivity_dissipated_J"] = s->passivity_dissipated_J;
+    j["passivity_active_ticks"] = s->passivity_active_ticks;
+    line += Fmt(" | loop %.0f Hz, period p99 %.0f µs, compute p99 %.0f µs, overruns %llu%s | device %s"
+                " | passivity %+.4f J, damped %llu ticks",
                 s->loop_rate_hz, s->period_error_p99_us, s->compute_p99_us, static_cast<unsigned long long>(s->overruns),
-                s->realtime_scheduling ? "" : " (no RT)", client::ToString(s->device_health));
+                s->realtime_scheduling ? "" : " (no RT)", client::ToString(s->device_health), s->passivity_energy_J,
+                static_cast<unsigned long long>(s->passivity_active_ticks));
   }
   const auto& h = m.last_hash_check();
   j["volume_verified"] = h.done && h.matched;

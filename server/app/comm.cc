@@ -479,6 +479,10 @@ struct CommBridge::Impl {
     st.device_faults = s.faults;
     st.force_limit_N = snap.out.force_limit_N;
     st.continuous_load = snap.out.continuous_load;
+    st.passivity_energy_J = snap.out.passivity_energy_J;
+    st.passivity_dissipated_J = snap.out.passivity_dissipated_J;
+    st.passivity_active_ticks = snap.out.passivity_active_ticks;
+    st.passivity_damping_Nspm = snap.out.passivity_damping_Nspm;
     st.state = ToIdl(snap.state);
     st.scene_revision = scene_revision;
     st.edit_seq = edit_seq;

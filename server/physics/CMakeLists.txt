@@ -4,5 +4,6 @@ add_library(kwsim_physics STATIC
   fsm.cc
   fixtures.cc
   feed_model.cc
+  passivity.cc
 )
 target_link_libraries(kwsim_physics PUBLIC kwsim_math PRIVATE kwsim_warnings)

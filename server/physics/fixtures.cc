@@ -81,6 +81,7 @@ void FixtureParams::ValidateOrThrow() const {
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("FixtureParams.device: ") + e.what());
   }
+  passivity.ValidateOrThrow();
 }
 
 Wrench FreeWrench() noexcept { return Wrench{}; }
@@ -221,6 +222,11 @@ Pose AlignPathPose(const AlignPath& path, double s) noexcept {
   return {p, q};
 }
 
+namespace {
+constexpr double kAlignBrakeTime_s = 0.25;
+constexpr double kAlignMinRate = 0.01;  // of the cruise rate: no endless creep at the end
+}  // namespace
+
 AlignStepResult AlignPathStep(const AlignPath& path, double s, double max_speed_mps,
                               double max_angular_speed_radps, double dt_s) noexcept {
   constexpr double kTiny = 1e-12;
@@ -231,7 +237,13 @@ AlignStepResult AlignPathStep(const AlignPath& path, double s, double max_speed_
   if (std::isinf(rate_per_s)) {
     s = 1.0;  // nothing to travel
   } else if (dt_s > 0.0 && rate_per_s > 0.0) {
-    s = std::min(1.0, s + rate_per_s * dt_s);
+    // The guide arrives at rest: constant deceleration over the last
+    // kAlignBrakeTime_s, so the hand it leads is not still moving at the
+    // full speed when #7/#8 clamp the chuck (Eq 9's damper would bite).
+    const double decel = rate_per_s / kAlignBrakeTime_s;
+    const double braking = std::sqrt(2.0 * decel * (1.0 - s));
+    const double rate = std::clamp(braking, kAlignMinRate * rate_per_s, rate_per_s);
+    s = std::min(1.0, s + rate * dt_s);
   }
   return {s, AlignPathPose(path, s), s >= 1.0};
 }

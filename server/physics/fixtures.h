@@ -162,7 +162,9 @@ struct AlignStepResult {
 
 // Advances s by dt·min(v_max / length, ω_max / angle), so the proxy moves no
 // faster than max_speed_mps in position and max_angular_speed_radps in
-// orientation. A path of zero length and angle is reached at once.
+// orientation, and brakes at a constant rate over the last 0.25 s so it
+// arrives at rest (the trip takes 0.125 s longer than at constant speed). A
+// path of zero length and angle is reached at once.
 AlignStepResult AlignPathStep(const AlignPath& path, double s, double max_speed_mps,
                               double max_angular_speed_radps, double dt_s) noexcept;
 

@@ -54,6 +54,20 @@ struct DeviceLimits {
   void ValidateOrThrow() const;
 };
 
+// The passivity controller (passivity.h).
+struct PassivityParams {
+  bool enabled = true;
+  // The controller's damping ceilings: twice the fixtures' B_T^max and
+  // B_R^max (params.h). Far below the explicit-damping stability limit of
+  // the handle (b·dt/m < 2: 500 N·s/m for 0.25 kg at 1 kHz); a deficit the
+  // ceiling cannot clear in one tick is carried to the next.
+  double max_damping_Nspm = 20.0;
+  double max_damping_Nmsprad = 0.072;
+
+  // Throws std::invalid_argument naming the field and value.
+  void ValidateOrThrow() const;
+};
+
 // Gains and limits of the virtual fixtures, Eqs 1–11.
 struct FixtureParams {
   // Eq 4/5: the stiffest translational and rotational springs the device
@@ -86,6 +100,7 @@ struct FixtureParams {
   double align_position_tolerance_m = 0.5e-3;
   double align_angle_tolerance_rad = 0.02;
   DeviceLimits device;
+  PassivityParams passivity;
 
   // Throws std::invalid_argument naming the field and value.
   void ValidateOrThrow() const;

@@ -182,9 +182,12 @@ void ReadFsm(const JsonReader& r, Scenario* s) {
 void ReadFixtures(const JsonReader& r, Scenario* s) {
   r.RejectUnknown({"k_trans_max_N_per_m", "k_rot_max_Nm_per_rad", "b_trans_max_Ns_per_m", "b_rot_max_Nms_per_rad",
                    "ramp_alpha_at_1kHz", "align_speed_mm_per_s", "align_angular_speed_deg_per_s", "align_offset_mm",
-                   "bumpless_time_constant_s"});
-  s->bumpless_time_constant_s = r.NumberOr("bumpless_time_constant_s", s->bumpless_time_constant_s, 0.0, 5.0);
+                   "passivity_controller", "passivity_max_damping_Ns_per_m", "passivity_max_damping_Nms_per_rad"});
   auto& f = s->fixtures;
+  f.passivity.enabled = r.BoolOr("passivity_controller", f.passivity.enabled);
+  f.passivity.max_damping_Nspm = r.NumberOr("passivity_max_damping_Ns_per_m", f.passivity.max_damping_Nspm, 0, 400);
+  f.passivity.max_damping_Nmsprad =
+      r.NumberOr("passivity_max_damping_Nms_per_rad", f.passivity.max_damping_Nmsprad, 0, 5);
   f.k_trans_max_Npm = r.NumberOr("k_trans_max_N_per_m", f.k_trans_max_Npm, 10, 10000);
   f.k_rot_max_Nmprad = r.NumberOr("k_rot_max_Nm_per_rad", f.k_rot_max_Nmprad, 0.01, 100);
   f.b_trans_max_Nspm = r.NumberOr("b_trans_max_Ns_per_m", f.b_trans_max_Nspm, 0, 200);

@@ -77,11 +77,6 @@ struct Scenario {
 
   physics::FsmModel fsm;
   physics::FixtureParams fixtures;
-  // Bumpless transfer at FSM transitions: the difference between the last
-  // rendered wrench and the new fixture's decays with this time constant
-  // instead of appearing in one tick (0 disables it). Complements the Eq 7
-  // gain ramp, which smooths gain changes but not proxy changes.
-  double bumpless_time_constant_s = 0.2;
   DrillingParams drilling;
 
   device::DeviceSpec device;

@@ -113,7 +113,6 @@ std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario, volume::Volume 
   auto model = std::unique_ptr<SimModel>(new SimModel{scenario, std::move(vol), {}, {}, {}, 1e-3, 0.999});
   model->X_HV = scenario.X_W_hand.Inverse() * model->pristine.X_WV();
   model->ramp_alpha = physics::RampAlpha(scenario.fixtures.gain_ramp_time_constant_s, model->dt_s);
-  model->bumpless_decay = physics::RampAlpha(scenario.bumpless_time_constant_s, model->dt_s);
   // Collision surfaces of the bones for the Free state (coarse: a 1 mm
   // lattice is ample for a shaft and driller that are millimetres wide).
   const int stride = std::max(1, static_cast<int>(std::lround(1.0e-3 / model->pristine.voxel_size_m())));
@@ -167,7 +166,8 @@ void ResetSimState(const SimModel& model, SimState* s) {
   s->watchdog.Rebase(-old_time_s);
   s->recovery = device::RecoveryRamp(s->recovery.duration_s);
   s->last_wrench = {};
-  s->last_raw_wrench = {};
+  s->passivity = {};
+  s->last_proxy_valid = false;
   s->counters = {};
   s->counters.wires_used = w ? 1 : 0;
   if (s->contact) {
@@ -238,6 +238,7 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       s->drill.bore = slot;
       s->drill.normal_H = X_H_W.q * normal_W;
       s->drill.lock_H_m = b.entry_H_m + b.axis_H * b.tip_depth_m;
+      s->drill.lock_offset_H_m = Vec3::Zero();
       if (reentry_bore < 0) {
         s->drill.tip_in_bone = false;  // the tip rests on the surface, not yet in bone
         s->drill.breakthrough = false;
@@ -248,9 +249,23 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       break;
     }
     case 2:  // Point locked → Axis locked: the axis is now the bore's
+      // The hinge's rest axis runs from the chuck through the tip Point
+      // locked held, so the hinge torque starts as the tip spring's torque
+      // about C (Eq 2's Δ × F) instead of jumping to zero: with k_rot =
+      // K_tip·L² (the ramp's start) and the lateral offset e of the tip,
+      // K_R (A_cp × A_proxy) = L A_cp × K_tip e. The force row is already
+      // continuous (same lateral gain, same offset).
+      if (bore) {
+        const Vec3 to_lock_H = s->drill.lock_H_m - X_H_W.Apply(f.X_W_cp.p_m);
+        const Vec3 hinge_H = to_lock_H.norm() > 1e-6 ? Vec3(to_lock_H.normalized()) : bore->axis_H;
+        s->drill.proxy_H.q = AlignZ(X_H_W.q * f.X_W_cp.q, hinge_H);
+      }
+      break;
     case 9:  // Fully locked → Axis locked
-    case 3:  // Axis locked → Fully locked
-    case 8:  // Shift wire → Fully locked
+    case 3:  // Axis locked → Fully locked: the same rest axis, C's roll held
+      if (bore) s->drill.proxy_H.q = AlignZ(X_H_W.q * f.X_W_cp.q, s->drill.proxy_H.q * Vec3::UnitZ());
+      break;
+    case 8:  // Shift wire → Fully locked: the sliding hinge's axis is the bore's
       if (bore) s->drill.proxy_H.q = AlignZ(X_H_W.q * f.X_W_cp.q, bore->axis_H);
       break;
     case 5:  // Shift wire → Free: the wire stays in the bone
@@ -273,6 +288,9 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       const Pose X_H_target = physics::AlignTargetPose(X_H_rear, fix.align_axial_offset_m);
       s->align_path = physics::MakeAlignPath(X_H_W * f.X_W_cp, X_H_target);
       s->align_s = 0.0;
+      // Eq 7 from Free's gains (Eq 1: none): the guide takes hold over the
+      // ramp instead of clamping a moving hand in one tick.
+      s->ramp.current = {};
       s->align_requested = false;
       break;
     }
@@ -291,7 +309,26 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       break;
     }
     case 10:  // Axis locked → Point locked: the shallow tip pivots again
-      if (bore) s->drill.lock_H_m = bore->entry_H_m + bore->axis_H * bore->tip_depth_m;
+      if (bore) {
+        // The tip proxy starts where the tip spring renders the force the
+        // hinge rendered last tick (Eq 3 solved for X_lock, with the gains
+        // Point locked starts from: inside Eq 5's bound), instead of
+        // picking up the axis misalignment in one tick. The hinge's torque
+        // is let go: the shallow tip pivots (Eq 2 has no torque of its own).
+        const Vec3 nominal_H = bore->entry_H_m + bore->axis_H * bore->tip_depth_m;
+        const physics::FixtureGains g = physics::ClampToTipBound(s->ramp.current, fix, f.L);
+        const Mat3 K = physics::WireFrameMatrix_W(g.k_lateral_Npm, g.k_axial_Npm, f.X_W_cp.q);
+        const Mat3 B = physics::WireFrameMatrix_W(g.b_lateral_Nspm, g.b_axial_Nspm, f.X_W_cp.q);
+        const Vec3 v_tip = f.V_W_cp.v_mps + f.V_W_cp.w_radps.cross(f.p_W_tip - f.X_W_cp.p_m);
+        Vec3 offset_H = Vec3::Zero();
+        if (g.k_lateral_Npm > 1.0 && g.k_axial_Npm > 1.0) {
+          const Vec3 lock_W = f.p_W_tip + K.inverse() * (s->last_wrench.force_N + B * v_tip);
+          offset_H = X_H_W.Apply(lock_W) - nominal_H;
+        }
+        // Never more than the tip's lateral play in a shallow bore.
+        s->drill.lock_offset_H_m = offset_H.norm() > 5e-3 ? Vec3(offset_H * (5e-3 / offset_H.norm())) : offset_H;
+        s->drill.lock_H_m = nominal_H + s->drill.lock_offset_H_m;
+      }
       break;
     case 11:
     case 12:  // Point locked → Free: pulled out, or slipped (the bore stays)
@@ -521,6 +558,7 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
     s->recovery.Hold();
     out->wrench = {};
     s->last_wrench = {};
+    s->last_proxy_valid = false;
     // Nothing rendered: the actuators cool.
     s->thermal = device::ThermalStep(m.scenario.fixtures.device, s->thermal, 0.0, m.dt_s);
     out->continuous_load = device::ThermalLoad(m.scenario.fixtures.device, s->thermal);
@@ -593,7 +631,8 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
       // The shallow bore turns with the wire about the tip.
       bore->axis_H = s->X_W_hand.q.conjugate() * f.a_W;
       const double depth_dev = Drill(m, s, f, in.reading, sink, out);
-      s->drill.lock_H_m = bore->entry_H_m + bore->axis_H * bore->tip_depth_m;
+      s->drill.lock_offset_H_m *= m.ramp_alpha;  // #10's offset glides out (Eq 7's α)
+      s->drill.lock_H_m = bore->entry_H_m + bore->axis_H * bore->tip_depth_m + s->drill.lock_offset_H_m;
       c.wire_tip_depth_m = bore->tip_depth_m;
       c.device_tip_depth_m = depth_dev;
       out->incidence_rad = AngleBetween(f.a_W, -(s->X_W_hand.q * s->drill.normal_H));
@@ -623,8 +662,11 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
       break;
     }
     case DrillState::kAlignWire: {
-      const auto st = physics::AlignPathStep(s->align_path, s->align_s, fix.align_speed_mps,
-                                             fix.align_angular_speed_radps, dt);
+      // The guide leads only as firmly as it holds: its speed grows with the
+      // Eq 7 ramp from Free's zero gains (#6), so the hand is not left behind.
+      const double held = std::clamp(s->ramp.current.k_lateral_Npm / fix.k_trans_max_Npm, 0.0, 1.0);
+      const auto st = physics::AlignPathStep(s->align_path, s->align_s, held * fix.align_speed_mps,
+                                             held * fix.align_angular_speed_radps, dt);
       s->align_s = st.s;
       const Pose X_W_rp = s->X_W_hand * st.X_W_rp;
       c.align_target_reached =
@@ -680,11 +722,20 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
   fi.V_W_cp = f.V_W_cp;
   fi.p_CT_C_m = Vec3(0, 0, f.L);
   Wrench raw;
+  // The proxy the fixture pulls C toward, and whether its motion since the
+  // last tick is the fixture's own (credited by the passivity observer).
+  Pose proxy_W = f.X_W_cp;
+  bool has_proxy = true;
+  bool proxy_turns = true;  // Point locked's proxy is a point: no angular port
   switch (s->fsm) {
     case DrillState::kFree:
       raw = contact_wrench;  // Eq 1 in free space, the coupling on contact
+      has_proxy = false;     // the contact world, body and all, is observed
       break;
     case DrillState::kPointLocked:
+      // The bore's point is the credited proxy; #10's gliding offset is not.
+      proxy_W = {s->X_W_hand.Apply(s->drill.lock_H_m - s->drill.lock_offset_H_m), f.X_W_cp.q};
+      proxy_turns = false;
       fi.X_W_proxy = {s->X_W_hand.Apply(s->drill.lock_H_m), f.X_W_cp.q};
       raw = physics::FixtureWrench(s->fsm, fi);
       break;
@@ -693,6 +744,7 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
       const Vec3 tip_W = BorePoint_W(*bore, s->X_W_hand, bore->tip_depth_m);
       const Vec3 axis_W = s->X_W_hand.q * bore->axis_H;
       fi.X_W_proxy = {tip_W - axis_W * f.L, (s->X_W_hand.q * s->drill.proxy_H.q).normalized()};
+      proxy_W = fi.X_W_proxy;
       raw = physics::FixtureWrench(s->fsm, fi);
       break;
     }
@@ -700,6 +752,7 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
       const Vec3 tip_W = BorePoint_W(*bore, s->X_W_hand, bore->tip_depth_m);
       const Vec3 axis_W = s->X_W_hand.q * bore->axis_H;
       fi.X_W_proxy = {tip_W, AlignZ(f.X_W_cp.q, axis_W)};
+      proxy_W = fi.X_W_proxy;
       raw = physics::FixtureWrench(s->fsm, fi);
       // End stop: the chuck cannot slide onto the skin.
       const double L = (tip_W - f.X_W_cp.p_m).dot(axis_W);
@@ -709,25 +762,36 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
     }
     case DrillState::kAlignWire:
       fi.X_W_proxy = s->X_W_hand * physics::AlignPathPose(s->align_path, s->align_s);
+      proxy_W = fi.X_W_proxy;
       raw = physics::FixtureWrench(s->fsm, fi);
       break;
   }
   if (!AllFinite(raw)) raw = {};
 
-  // Bumpless transfer between locked states: a transition keeps the
-  // rendered wrench continuous; the difference to the new fixture decays
-  // within ~0.5 s. Into Free (#5, #11, #12) the lock releases at once: Free
-  // renders Eq 1 (plus contact) and nothing else, and the sudden release is
-  // the cue a slip (#12) exists to give.
-  if (s->fsm == DrillState::kFree) {
-    s->drill.bumpless_offset = {};
-  } else if (ev && m.bumpless_decay > 0.0) {
-    s->drill.bumpless_offset = {s->last_raw_wrench.force_N - raw.force_N, s->last_raw_wrench.torque_Nm - raw.torque_Nm};
+  // No bumpless offset: a transition changes the fixture, and the proxies
+  // are initialised so that the wrench carries on (#2, #10 above; the Eq 7
+  // ramp starts inside Eq 5's bound, and from zero into Align wire); into
+  // Free (#5, #11, #12) the lock releases at once, the cue a slip exists to
+  // give.
+  //
+  // Time-domain passivity: observe the interval the last wrench was held
+  // over, then let the controller damp the new one if the simulation would
+  // hand the user more energy than it took.
+  Twist V_proxy;
+  if (has_proxy && s->last_proxy_valid && !ev) {
+    V_proxy = physics::ProxyTwist(s->last_proxy_W, proxy_W, dt);
+    if (!proxy_turns) V_proxy.w_radps.setZero();
   }
-  Wrench blended = raw + s->drill.bumpless_offset;
-  s->drill.bumpless_offset.force_N *= m.bumpless_decay;
-  s->drill.bumpless_offset.torque_Nm *= m.bumpless_decay;
-  s->last_raw_wrench = blended;
+  s->passivity = physics::ObservePassivity(s->passivity, s->last_wrench, f.V_W_cp, V_proxy, dt);
+  const auto pc = physics::ControlPassivity(fix.passivity, s->passivity, raw, f.V_W_cp, V_proxy, dt);
+  s->passivity = pc.state;
+  s->last_proxy_W = proxy_W;
+  s->last_proxy_valid = has_proxy;
+  out->passivity_energy_J = s->passivity.energy_J;
+  out->passivity_dissipated_J = s->passivity.dissipated_J;
+  out->passivity_active_ticks = s->passivity.active_ticks;
+  out->passivity_damping_Nspm = s->passivity.last_alpha_Nspm;
+  const Wrench& blended = pc.wrench;
 
   // The device's peak, lowered smoothly by the continuous-force supervision.
   physics::DeviceLimits limits = fix.device;

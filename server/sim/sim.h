@@ -31,6 +31,7 @@
 #include "server/device/thermal.h"
 #include "server/physics/fixtures.h"
 #include "server/physics/fsm.h"
+#include "server/physics/passivity.h"
 #include "server/sim/scenario.h"
 
 namespace kwsim::sim {
@@ -47,7 +48,6 @@ struct SimModel {
   std::vector<contact::ContactMesh> bone_meshes;  // in the volume frame V
   double dt_s = 1e-3;
   double ramp_alpha = 0.999;
-  double bumpless_decay = 0.995;  // per tick, from bumpless_time_constant_s
 };
 
 // A wire in the bone: mounted (drilling) or left behind (#5).
@@ -69,7 +69,10 @@ struct DrillingState {
   Vec3 lock_H_m = Vec3::Zero();  // Eq 3 X_lock (Point locked), the tip proxy
   Vec3 normal_H = Vec3::UnitZ(); // outward bone surface normal at the entry
   Pose proxy_H;                  // C's proxy for the locked states, in H
-  Wrench bumpless_offset;        // keeps the wrench continuous at transitions
+  // #10: the Point-locked tip proxy starts where the tip spring renders the
+  // force Axis locked rendered (the proxy initialised consistently), then
+  // glides onto the bore with Eq 7's α.
+  Vec3 lock_offset_H_m = Vec3::Zero();
   // Drilling layers along the bore (cortex, spongiosa, far cortex, out).
   int layers_crossed = 0;        // bone→non-bone changes along the tip's path
   bool tip_in_bone = false;
@@ -120,8 +123,12 @@ struct SimState {
   // The actuators' heat (continuous-force supervision): the device's, so a
   // RESET does not cool it.
   device::ThermalState thermal;
-  Wrench last_wrench;
-  Wrench last_raw_wrench;
+  Wrench last_wrench;             // rendered in the last tick, held by the device since
+  // Time-domain passivity (passivity.h): the observer's energy and the
+  // proxy it watched last tick (its motion is credited, its jumps are not).
+  physics::PassivityState passivity;
+  Pose last_proxy_W;
+  bool last_proxy_valid = false;
   SimCounters counters;
 };
 
@@ -192,6 +199,13 @@ struct SimOutput {
   // the force the device may render now (below the peak: derating).
   double continuous_load = 0.0;
   double force_limit_N = 0.0;
+  // Passivity observer/controller (passivity.h): the energy the simulation
+  // has absorbed from the user (>= 0: passive), what the controller's
+  // damping took out, the ticks it acted, and the damping it added now.
+  double passivity_energy_J = 0.0;
+  double passivity_dissipated_J = 0.0;
+  uint64_t passivity_active_ticks = 0;
+  double passivity_damping_Nspm = 0.0;
 };
 
 // Non-RT. Builds the volume (phantom or file), the meshes and validates.

@@ -241,7 +241,7 @@ inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {
   s->loop_rate_hz = 1000; s->period_error_p50_us = 3; s->period_error_p99_us = 40; s->period_error_p999_us = 90;
   s->period_error_max_us = 300; s->compute_p50_us = 8; s->compute_p99_us = 20; s->compute_max_us = 60; s->ticks = 1000ull * k;
   s->overruns = 2; s->device_health = kwsim_DEVICE_STALE; std::snprintf(s->device_name, sizeof s->device_name, "sim");
-  s->device_faults = 1; s->force_limit_N = 4.5; s->continuous_load = 0.96875; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->edit_seq = 41; s->volume_hash = 0xfeedull;
+  s->device_faults = 1; s->force_limit_N = 4.5; s->continuous_load = 0.96875; s->passivity_energy_J = 0.015625; s->passivity_dissipated_J = 0.0078125; s->passivity_active_ticks = 77; s->passivity_damping_Nspm = 2.5; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->edit_seq = 41; s->volume_hash = 0xfeedull;
   s->toolstate_every_ticks = 4; s->toolstate_published = 250ull * k; s->toolstate_dropped = 6; s->dropped_samples = 5;
   s->stopping = true;
 }
@@ -251,7 +251,7 @@ inline std::string Describe(const kwsim_ServerStatus& s) {
       ("note", s.scheduling_note)("rate", s.loop_rate_hz)("p50", s.period_error_p50_us)("p99", s.period_error_p99_us)
       ("p999", s.period_error_p999_us)("max", s.period_error_max_us)("c50", s.compute_p50_us)("c99", s.compute_p99_us)
       ("cmax", s.compute_max_us)("ticks", s.ticks)("over", s.overruns)("health", s.device_health)("dev", s.device_name)
-      ("faults", s.device_faults)("flim", s.force_limit_N)("load", s.continuous_load)("state", s.state)("rev", s.scene_revision)("edit", s.edit_seq)("hash", s.volume_hash)("every", s.toolstate_every_ticks)
+      ("faults", s.device_faults)("flim", s.force_limit_N)("load", s.continuous_load)("pe", s.passivity_energy_J)("pd", s.passivity_dissipated_J)("pa", s.passivity_active_ticks)("pb", s.passivity_damping_Nspm)("state", s.state)("rev", s.scene_revision)("edit", s.edit_seq)("hash", s.volume_hash)("every", s.toolstate_every_ticks)
       ("tpub", s.toolstate_published)("tdrop", s.toolstate_dropped)("drop", s.dropped_samples)("stopping", s.stopping).str();
 }
 

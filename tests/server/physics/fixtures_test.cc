@@ -228,10 +228,11 @@ TEST(PhysicsFixtures, Eq11AlignTargetAndPathReachTargetAtBoundedSpeed) {
   Pose prev = AlignPathPose(path, 0);
   int ticks = 0;
   bool reached = false;
-  double max_v = 0, max_w = 0;
+  double max_v = 0, max_w = 0, last_v = 0;
   while (!reached && ticks < 10000) {
     const AlignStepResult r = AlignPathStep(path, s, 0.02, 0.5, dt);
-    max_v = std::max(max_v, (r.X_W_rp.p_m - prev.p_m).norm() / dt);
+    last_v = (r.X_W_rp.p_m - prev.p_m).norm() / dt;
+    max_v = std::max(max_v, last_v);
     max_w = std::max(max_w, r.X_W_rp.q.angularDistance(prev.q) / dt);
     prev = r.X_W_rp;
     s = r.s;
@@ -239,8 +240,12 @@ TEST(PhysicsFixtures, Eq11AlignTargetAndPathReachTargetAtBoundedSpeed) {
     ++ticks;
   }
   EXPECT_TRUE(reached);
-  EXPECT_GE(ticks, 5000);
-  EXPECT_LE(ticks, 5001);
+  // 5 s at the cruise speed plus half the 0.25 s braking: 5125 ticks.
+  EXPECT_GE(ticks, 5120);
+  EXPECT_LE(ticks, 5130);
+  // It arrives at rest: the last tick's speed is a few percent of the
+  // cruise speed (v at d from the end: sqrt(2 a d), a = 0.08 m/s^2).
+  EXPECT_LT(last_v, 0.1 * 0.02);
   EXPECT_LE(max_v, 0.02 * (1 + 1e-6));
   EXPECT_NEAR(max_v, 0.02, 1e-6);  // it does go at the limit
   EXPECT_LE(max_w, 0.5);
@@ -252,7 +257,7 @@ TEST(PhysicsFixtures, Eq11AlignTargetAndPathReachTargetAtBoundedSpeed) {
   // 0.25 /s, the proxy turns at exactly 0.5 rad/s.
   const AlignPath turn = MakeAlignPath(start, Pose{Vec3(0, 0, 0.01), AxisAngle(2.0, Vec3::UnitX())});
   const AlignStepResult t1 = AlignPathStep(turn, 0, 0.02, 0.5, dt);
-  EXPECT_NEAR(t1.s, 0.25e-3, 1e-15);
+  EXPECT_NEAR(t1.s, 0.25e-3, 1e-15);  // cruising: far from the braking zone
   EXPECT_NEAR(t1.X_W_rp.q.angularDistance(start.q) / dt, 0.5, 1e-6);
   // Nothing to travel: reached at once.
   EXPECT_TRUE(AlignPathStep(MakeAlignPath(goal, goal), 0, 0.02, 0.5, dt).reached);

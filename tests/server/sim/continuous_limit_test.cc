@@ -49,7 +49,9 @@ PushResult PushFor30s(const std::string& profile) {
     const PlacedWire& b = state.wires[static_cast<size_t>(state.drill.bore)];
     // A hand that keeps its push whatever the device renders (the spring
     // compression is set for the hand force; the device may render less).
-    const double dev_depth = b.tip_depth_m + kHandForce_N / state.ramp.current.k_axial_Npm;
+    // It leans in over the first half second (a hand does not jump).
+    const double lean = std::min(1.0, k / 500.0);
+    const double dev_depth = b.tip_depth_m + lean * kHandForce_N / state.ramp.current.k_axial_Npm;
     d.Step(ReadingWithTip(-Vec3::UnitZ() * dev_depth, -Vec3::UnitZ(), L, 1500.0));
     r.min_force_limit_N = std::min(r.min_force_limit_N, d.out.force_limit_N);
     r.max_load = std::max(r.max_load, d.out.continuous_load);
@@ -88,7 +90,8 @@ TEST(ContinuousLimit, Virtuose6DCarriesTheSamePushWithoutDerating) {
   EXPECT_EQ(r.derated_s, 0.0);
   // What the desktop device could keep for ~7 s only, it keeps for 30 s.
   EXPECT_GT(r.last_rendered_N, kHandForce_N);
-  EXPECT_NEAR(r.last_rendered_N, r.max_rendered_N, 1e-3);
+  // (Less only by the damping row on the handle that follows the feed.)
+  EXPECT_NEAR(r.last_rendered_N, r.max_rendered_N, 0.02 * r.max_rendered_N);
 }
 
 // The I²t model against hand values: desktop capacity (10² − 3²)·10 s =

@@ -14,6 +14,7 @@ using physics::DrillState;
 struct ProcedureRun {
   ProcedureResult result;
   std::vector<Vec3> force;                 // per tick
+  std::vector<Vec3> axis;                  // wire axis per tick
   std::vector<uint64_t> transition_ticks;  // tick index of each transition
   std::vector<int> numbers;
   std::vector<bool> contact;               // per tick: the Free-state contact rendered something
@@ -31,6 +32,7 @@ ProcedureRun RunDefault(const Scenario& scenario) {
   opt.trace_every = 10;
   opt.on_tick = [&](const SimState& st, const SimOutput& out, const device::SimulatedDevice&) {
     run.force.push_back(out.wrench.force_N);
+    run.axis.push_back(out.wire_axis_W);
     run.contact.push_back(out.contact);
     // Point locked: the lateral tip spring at lever L (Eq 2); the other
     // locked states: their rotational rows. Free renders no fixture.
@@ -56,14 +58,19 @@ bool IntoFree(int number) { return number == 5 || number == 11 || number == 12; 
 
 // Largest per-tick force change from each transition tick to 50 ticks later,
 // for the transitions between locked states (into Free the lock releases at
-// once: that step is the cue, not a jerk).
+// once: that step is the cue, not a jerk). Into Shift wire (#4, #7) the
+// chuck is open: Eq 10's sliding proxy is C itself along the wire (paper
+// section 2.3.5), so the axial hold is released at once by the paper's
+// design; what must not jump there is the rest (the lateral force).
 double MaxStepAtTransitions(const ProcedureRun& run, int* worst_number = nullptr) {
   double worst = 0;
   for (size_t i = 0; i < run.transition_ticks.size(); ++i) {
     if (IntoFree(run.numbers[i])) continue;
     const uint64_t k0 = run.transition_ticks[i];
     for (uint64_t k = std::max<uint64_t>(k0, 1); k < std::min<uint64_t>(k0 + 50, run.force.size()); ++k) {
-      const double step = (run.force[k] - run.force[k - 1]).norm();
+      Vec3 d = run.force[k] - run.force[k - 1];
+      if (run.numbers[i] == 4 || run.numbers[i] == 7) d -= d.dot(run.axis[k]) * run.axis[k];
+      const double step = d.norm();
       if (step > worst) {
         worst = step;
         if (worst_number) *worst_number = run.numbers[i];
@@ -142,14 +149,13 @@ TEST(Procedure, NoForceStepAbove50mNPerTickAtAnyTransition) {
   EXPECT_LE(worst, 0.05);
 }
 
-TEST(Procedure, WithoutTheRampAndBumplessTransferATransitionJerks) {
+TEST(Procedure, WithoutTheRampATransitionJerks) {
   Scenario s = test::CoarseDefaultScenario();
   s.fixtures.gain_ramp_time_constant_s = 0.0;  // alpha = 0: gains switch at once
-  s.bumpless_time_constant_s = 0.0;
   const ProcedureRun run = RunDefault(s);
   int worst_number = 0;
   const double worst = MaxStepAtTransitions(run, &worst_number);
-  std::printf("[procedure] alpha = 0, no bumpless transfer: largest step %.4f N (at #%d)\n", worst, worst_number);
+  std::printf("[procedure] alpha = 0: largest step %.4f N (at #%d)\n", worst, worst_number);
   EXPECT_GT(worst, 0.05);
 }
 

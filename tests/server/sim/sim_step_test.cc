@@ -3,6 +3,7 @@
 // bore re-entry, bone-meal friction, a moving hand.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "server/physics/feed_model.h"
@@ -225,6 +226,60 @@ TEST(SimStep, StaleDeviceGivesZeroWrenchWithin5ms) {
   ASSERT_GT(zero_after_ticks, 0);
   EXPECT_LE(zero_after_ticks, 6);  // > 5 ms old: stale
   EXPECT_EQ(rig.d.out.fault, device::DeviceFault::kStale);
+}
+
+// #2 and #10 with the hand pushing sideways (0.4 mm off the bore) and the
+// wire tilted 2°: where the tip spring (Eq 2) becomes the hinge (Eq 6) and
+// back, the proxies are initialised so the wrench carries on — no step in
+// force or torque in the tick of the transition beyond what one tick of the
+// motion itself changes.
+TEST(SimStep, TipSpringBecomesAHingeAndBackWithoutAStep) {
+  PlateRig rig(2e-3, 0.05e-3);
+  rig.Touch();
+  const double tilt = 2.0 * M_PI / 180.0;
+  const Vec3 axis(std::sin(tilt), 0, -std::cos(tilt));
+  const Vec3 side(0.4e-3, 0, 0);
+  Wrench before, at;
+  int number = 0;
+  double force_step_N = 0, torque_step_Nm = 0, lever_torque_Nm = 0;
+  const auto watch = [&](int n) {
+    const Wrench w = rig.d.out.wrench;
+    const auto t = rig.d.Transitions();
+    if (!t.empty() && t.back() == n && number != n) {
+      number = n;
+      at = w;
+      force_step_N = (at.force_N - before.force_N).norm();
+      torque_step_Nm = (at.torque_Nm - before.torque_Nm).norm();
+      lever_torque_Nm = before.torque_Nm.norm();
+    }
+    before = w;
+  };
+  // In with rotation, pushing 4 N, until the cutting tip is immersed (#2).
+  double depth = 0.0;
+  for (int k = 0; k < 20000 && rig.state.fsm == DrillState::kPointLocked; ++k) {
+    const PlacedWire& b = rig.state.wires[static_cast<size_t>(rig.state.drill.bore)];
+    depth = b.tip_depth_m + 4.0 / rig.state.ramp.current.k_axial_Npm;
+    const double lean = std::min(1.0, k / 300.0);  // the hand leans in and sideways
+    rig.d.Step(ReadingWithTip(Vec3(0, 0, -depth) + lean * side, axis, rig.L(), 1500));
+    watch(2);
+  }
+  ASSERT_EQ(number, 2);
+  std::printf("[sim] #2 with a sideways push: torque before %.4f N*m, step %.5f N*m, force step %.4f N\n",
+              lever_torque_Nm, torque_step_Nm, force_step_N);
+  EXPECT_GT(lever_torque_Nm, 0.01);  // the tip spring did hold a lever torque
+  EXPECT_LE(torque_step_Nm, 0.05 * lever_torque_Nm);  // without the tilted rest axis: all of it
+  EXPECT_LE(force_step_N, 0.05);
+  // Out again, still sideways, without rotation, until #10.
+  const double d0 = depth;
+  for (int k = 0; k < 20000 && rig.state.fsm != DrillState::kPointLocked; ++k) {
+    depth = d0 - k * 2e-6;  // 2 mm/s back
+    rig.d.Step(ReadingWithTip(Vec3(0, 0, -depth) + side, axis, rig.L(), 1500));
+    watch(10);
+  }
+  ASSERT_EQ(number, 10);
+  std::printf("[sim] #10 with a sideways push: torque before %.4f N*m, step %.5f N*m, force step %.4f N\n",
+              lever_torque_Nm, torque_step_Nm, force_step_N);
+  EXPECT_LE(force_step_N, 0.05);
 }
 
 // Drills through, pulls out with rotation (bone meal felt), re-enters.

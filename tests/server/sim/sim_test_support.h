@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <memory>
 #include <vector>
 
@@ -58,6 +59,12 @@ struct Driver {
   std::vector<Vec3> forces;  // rendered force per tick
   uint64_t seq = 0;
   double t = 0.0;
+  // A reading without a velocity gets the one its poses imply (backward
+  // difference, as a device's driver estimates it), so the scripted motion
+  // and the velocity the fixtures damp and the passivity observer watches
+  // agree.
+  bool estimate_velocity = true;
+  std::optional<Pose> last_pose;
 
   Driver(const SimModel& m, SimState& s) : model(m), state(s) {}
 
@@ -66,6 +73,12 @@ struct Driver {
     t += model.dt_s;
     SimInput in;
     in.reading = reading;
+    const bool at_rest = reading.V_W_cp.v_mps.isZero(0.0) && reading.V_W_cp.w_radps.isZero(0.0);
+    if (estimate_velocity && at_rest && last_pose) {
+      in.reading.V_W_cp.v_mps = (reading.X_W_cp.p_m - last_pose->p_m) / model.dt_s;
+      in.reading.V_W_cp.w_radps = physics::QuaternionError_rad(reading.X_W_cp.q, last_pose->q) / model.dt_s;
+    }
+    last_pose = reading.X_W_cp;
     in.reading.time_s = t;
     in.reading.seq = ++seq;
     in.now_s = t;
