@@ -279,6 +279,9 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       s->drill.wire_id = 0;
       s->drill.free_length_m = 0.0;
       s->drill.bore = -1;
+      // The contact body was left where Free last saw it (before #1): put it
+      // on the device, or its coupling would pull the hand back there.
+      if (s->contact) s->contact->Reset(f.X_W_cp);
       break;
     case 6: {  // Free → Align wire: geodesic to the discarded wire's rear tip
       const PlacedWire& b = s->wires[static_cast<size_t>(s->align_wire)];

@@ -22,6 +22,10 @@ struct ProcedureRun {
   // fixture asked for in any tick, and in which state.
   double max_k_rot_cp = 0.0;
   DrillState max_k_rot_state = DrillState::kFree;
+  // The passivity observer's lowest energy and the controller's activity.
+  double min_observer_J = 0.0;
+  uint64_t pc_ticks = 0;
+  double pc_dissipated_J = 0.0;
 };
 
 ProcedureRun RunDefault(const Scenario& scenario) {
@@ -34,6 +38,9 @@ ProcedureRun RunDefault(const Scenario& scenario) {
     run.force.push_back(out.wrench.force_N);
     run.axis.push_back(out.wire_axis_W);
     run.contact.push_back(out.contact);
+    run.min_observer_J = std::min(run.min_observer_J, out.passivity_energy_J);
+    run.pc_ticks = out.passivity_active_ticks;
+    run.pc_dissipated_J = out.passivity_dissipated_J;
     // Point locked: the lateral tip spring at lever L (Eq 2); the other
     // locked states: their rotational rows. Free renders no fixture.
     const double L = st.drill.free_length_m;
@@ -166,6 +173,12 @@ TEST(Procedure, FixturesGenerateNoNetEnergy) {
               run.result.energy.energy_J, run.result.energy.max_J, run.result.sim_time_s);
   EXPECT_LE(run.result.energy.energy_J, 1e-3);
   EXPECT_LE(run.result.energy.max_J, 5e-3);
+  // The passivity observer agrees, and its controller barely had to act:
+  // what it took out is the Eq 7 ramp stiffening springs under load.
+  std::printf("[procedure] passivity observer at least %+.6f J; controller active %llu ticks, took out %.6f J\n",
+              run.min_observer_J, static_cast<unsigned long long>(run.pc_ticks), run.pc_dissipated_J);
+  EXPECT_GE(run.min_observer_J, -1e-3);
+  EXPECT_LE(run.pc_dissipated_J, 1e-3);
 }
 
 TEST(Procedure, NoSustainedOscillationWhileHeldFullyLocked) {
