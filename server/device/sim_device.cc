@@ -91,6 +91,18 @@ SimDeviceState SimDeviceStep(const SimDeviceModel& model, const SimDeviceState& 
   return next;
 }
 
+SimDeviceState ApplyWorkspaceStop(const SimDeviceState& state, const Vec3& centre_W_m, double radius_m) noexcept {
+  const Vec3 r = state.X_W_cp.p_m - centre_W_m;
+  const double d = r.norm();
+  if (!(d > radius_m)) return state;
+  SimDeviceState out = state;
+  const Vec3 n = r / d;
+  out.X_W_cp.p_m = centre_W_m + n * radius_m;
+  const double outward = out.V_W_cp.v_mps.dot(n);
+  if (outward > 0.0) out.V_W_cp.v_mps -= outward * n;
+  return out;
+}
+
 SimulatedDevice::SimulatedDevice(const SimulatedDeviceConfig& config, Timeline timeline)
     : config_(config), timeline_(std::move(timeline)) {
   config_.spec.ValidateOrThrow();
@@ -117,6 +129,7 @@ void SimulatedDevice::Open() {
   last_hand_ = HandOutput{};
   held_wrench_ = Wrench{};
   energy_.Reset();
+  stop_ticks_ = 0;
   seq_ = 0;
   ticks_ = 0;
   open_ = true;
@@ -126,6 +139,12 @@ bool SimulatedDevice::Read(DeviceReading* out) noexcept {
   if (!open_) return false;
   if (seq_ > 0) {
     state_ = SimDeviceStep(config_.model, state_, held_wrench_, last_hand_.hand_wrench, config_.dt_s);
+    // The arm's reach: a push after a breakthrough ends on the end stop,
+    // not metres away.
+    const SimDeviceState stopped =
+        ApplyWorkspaceStop(state_, config_.initial.X_W_cp.p_m, config_.spec.workspace_radius_m);
+    if (stopped.X_W_cp.p_m != state_.X_W_cp.p_m) ++stop_ticks_;
+    state_ = stopped;
     ++ticks_;
     // Time from the tick count, not a running sum: no drift over long runs.
     state_.time_s = config_.initial.time_s + static_cast<double>(ticks_) * config_.dt_s;

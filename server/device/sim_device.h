@@ -54,6 +54,13 @@ SimDeviceState SimDeviceStep(const SimDeviceModel& model, const SimDeviceState& 
                              const Wrench& applied_by_sim_at_cp,
                              const Wrench& applied_by_hand_at_cp, double dt_s) noexcept;
 
+// The arm's mechanical end stop: the control point cannot leave the sphere
+// of radius_m about centre_W_m (DeviceSpec::workspace_radius_m about the
+// home pose). Beyond it the position is put back on the sphere and the
+// outward velocity is stopped (an inelastic stop, as the links hit their
+// joint limits); inside, the state is returned unchanged. Pure, RT-safe.
+SimDeviceState ApplyWorkspaceStop(const SimDeviceState& state, const Vec3& centre_W_m, double radius_m) noexcept;
+
 // Configuration of a SimulatedDevice, all validated by the constructor.
 struct SimulatedDeviceConfig {
   DeviceSpec spec;
@@ -93,6 +100,8 @@ class SimulatedDevice final : public HapticDevice {
   const Wrench& HeldWrench() const noexcept { return held_wrench_; }
   // Energy the written (saturated) wrench delivered to the handle since Open.
   const EnergyObserver& Energy() const noexcept { return energy_; }
+  // Ticks the handle sat on its workspace end stop since Open.
+  std::uint64_t WorkspaceStopTicks() const noexcept { return stop_ticks_; }
   const SimulatedDeviceConfig& Config() const noexcept { return config_; }
 
  private:
@@ -105,6 +114,7 @@ class SimulatedDevice final : public HapticDevice {
   EnergyObserver energy_;
   std::uint64_t seq_ = 0;    // samples handed out since Open
   std::uint64_t ticks_ = 0;  // physics steps since Open
+  std::uint64_t stop_ticks_ = 0;
   bool open_ = false;
 };
 

@@ -2,7 +2,9 @@
 // HapticDevice backend around it), against values worked out by hand.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -223,6 +225,47 @@ TEST(DeviceSimulatedDevice, WrittenWrenchIsHeldSaturatedAndMovesHandle) {
   dev.Write(w);
   EXPECT_EQ(dev.HeldWrench().force_N, Vec3::Zero());
   EXPECT_EQ(dev.HeldWrench().torque_Nm, Vec3::Zero());
+}
+
+TEST(DeviceWorkspaceStop, PutsTheHandleBackOnTheSphereAndStopsOutwardMotion) {
+  SimDeviceState s;
+  s.X_W_cp.p_m = Vec3(0.08, 0.0, 0.1);  // 8 cm from the centre (0, 0, 0.1)
+  s.V_W_cp.v_mps = Vec3(0.3, 0.2, 0.0);  // outward 0.3, tangential 0.2
+  const SimDeviceState o = ApplyWorkspaceStop(s, Vec3(0, 0, 0.1), 0.06);
+  EXPECT_NEAR(o.X_W_cp.p_m.x(), 0.06, 1e-15);
+  EXPECT_EQ(o.X_W_cp.p_m.z(), 0.1);
+  EXPECT_NEAR(o.V_W_cp.v_mps.x(), 0.0, 1e-15);  // the stop takes the outward part
+  EXPECT_EQ(o.V_W_cp.v_mps.y(), 0.2);           // sliding along it stays
+  // Moving back inward from the stop is not held.
+  s.V_W_cp.v_mps = Vec3(-0.1, 0, 0);
+  EXPECT_EQ(ApplyWorkspaceStop(s, Vec3(0, 0, 0.1), 0.06).V_W_cp.v_mps.x(), -0.1);
+  // Inside: unchanged.
+  s.X_W_cp.p_m = Vec3(0.05, 0, 0.1);
+  EXPECT_EQ(ApplyWorkspaceStop(s, Vec3(0, 0, 0.1), 0.06).X_W_cp.p_m, s.X_W_cp.p_m);
+}
+
+// A hand that keeps pushing toward a point 50 cm away (a push after a
+// breakthrough, nothing resisting): the handle ends on the arm's end stop.
+TEST(DeviceSimulatedDevice, AConstantPushEndsAtTheWorkspaceLimit) {
+  SimulatedDeviceConfig c = StillConfig();
+  Timeline t;
+  Keyframe k;
+  k.t_s = 0.0;
+  k.target = PoseTarget{Pose{Vec3(0.5, 0, 0.1), Quat::Identity()}, TargetFrame::kWorld, TargetPoint::kControlPoint};
+  t.keyframes.push_back(k);
+  SimulatedDevice dev(c, t);
+  dev.Open();
+  DeviceReading r;
+  double farthest = 0.0;
+  for (int i = 0; i < 5000; ++i) {
+    ASSERT_TRUE(dev.Read(&r));
+    farthest = std::max(farthest, (r.X_W_cp.p_m - c.initial.X_W_cp.p_m).norm());
+  }
+  std::printf("[device] pushed 5 s toward 0.5 m: farthest %.4f m from home (workspace radius %.3f m), %llu ticks on the stop\n",
+              farthest, c.spec.workspace_radius_m, static_cast<unsigned long long>(dev.WorkspaceStopTicks()));
+  EXPECT_LE(farthest, c.spec.workspace_radius_m + 1e-12);
+  EXPECT_NEAR(farthest, c.spec.workspace_radius_m, 1e-9);  // it did reach the stop
+  EXPECT_GT(dev.WorkspaceStopTicks(), 1000u);
 }
 
 TEST(DeviceSimulatedDevice, OperatorDrivesHandleAndReportsCommandsAndButtons) {
