@@ -142,7 +142,8 @@ bool SimulatedDevice::Read(DeviceReading* out) noexcept {
     // The arm's reach: a push after a breakthrough ends on the end stop,
     // not metres away.
     const SimDeviceState stopped =
-        ApplyWorkspaceStop(state_, config_.initial.X_W_cp.p_m, config_.spec.workspace_radius_m);
+        ApplyWorkspaceStop(state_, config_.workspace_centre_W_m.value_or(config_.initial.X_W_cp.p_m),
+                           config_.spec.workspace_radius_m);
     if (stopped.X_W_cp.p_m != state_.X_W_cp.p_m) ++stop_ticks_;
     state_ = stopped;
     ++ticks_;

@@ -68,6 +68,9 @@ struct SimulatedDeviceConfig {
   SimDeviceState initial;  // pose/twist/time at Open()
   OperatorModel op;
   double wire_length_m = 0.1;  // initial tip offset along +z of cp
+  // Centre of the arm's reach (spec.workspace_radius_m about it); unset:
+  // the initial pose, where the arm was homed.
+  std::optional<Vec3> workspace_centre_W_m;
   double dt_s = 1e-3;          // one virtual tick per Read()
 };
 

@@ -29,7 +29,11 @@ std::unique_ptr<device::SimulatedDevice> MakeScenarioDevice(const SimModel& mode
   cfg.initial.X_W_cp = sc.device_start_X_W_cp;
   cfg.op = sc.op;
   const WireSpec* w = sc.FindWire(sc.initial_wire_id);
-  cfg.wire_length_m = w ? std::max(w->length_m - 30e-3, w->length_m / 3.0) : 0.0;
+  cfg.wire_length_m = w ? MountedFreeLength(*w) : 0.0;
+  // The lab registers the hand in the middle of the arm's reach: the
+  // workspace is centred on the chuck's place with the wire tip on the
+  // planned entry (the start is 30 mm back from there, by default).
+  cfg.workspace_centre_W_m = sc.X_W_plan().Apply(Vec3(0, 0, -cfg.wire_length_m));
   cfg.dt_s = model.dt_s;
   auto dev = std::make_unique<device::SimulatedDevice>(cfg, sc.timeline);
   dev->Open();

@@ -46,6 +46,8 @@ int FreeWireSlot(const SimState& s) {
 }
 
 constexpr double kRelockMargin_rad = 3.0 * M_PI / 180.0;
+// SurfaceNormal_W's lattice: (2·3 + 1)³ = 343 samples at most.
+constexpr int kSurfaceNormalHalfWidth = 3;
 
 struct Frame {
   Pose X_W_cp;
@@ -53,6 +55,11 @@ struct Frame {
   double L = 0.0;         // free length
   Vec3 p_W_tip = Vec3::Zero();
   Vec3 a_W = Vec3::UnitZ();  // wire axis
+  // Free: the coupled tool (the contact body, held outside the meshes) —
+  // its tip and axis decide contact, and where it touches bone is the entry.
+  Vec3 p_W_tool_tip = Vec3::Zero();
+  Vec3 a_W_tool = Vec3::UnitZ();
+  Vec3 p_W_entry = Vec3::Zero();  // on the bone surface (#1's lock point)
 };
 
 }  // namespace
@@ -72,28 +79,33 @@ const char* ToString(SimEventKind kind) {
 }
 
 Vec3 SurfaceNormal_W(const volume::Volume& v, const Vec3& p_W, const Vec3& fallback) noexcept {
-  // From the point away from the centroid of the bone voxels within 1.5 mm:
-  // robust on a staircase voxel surface where a local density gradient
-  // swings by tens of degrees.
-  const double h = v.voxel_size_m();
-  const int n = std::max(1, static_cast<int>(std::ceil(1.5e-3 / h)));
-  const double r2 = (n * h) * (n * h);
+  // From the point away from the centroid of the bone within 1.5 mm: robust
+  // on a staircase voxel surface where a local density gradient swings by
+  // tens of degrees. Sampled on a lattice of at most 7³ points (spacing the
+  // larger of h and 0.5 mm) anchored at the point, so the cost is bounded
+  // whatever the voxel size (the voxel-by-voxel scan read 227,000 voxels a
+  // tick at 0.05 mm).
+  constexpr double kRadius_m = 1.5e-3;
+  const double step = std::max(v.voxel_size_m(), kRadius_m / kSurfaceNormalHalfWidth);
+  const int n = std::min(kSurfaceNormalHalfWidth, std::max(1, static_cast<int>(std::ceil(kRadius_m / step))));
+  const double r2 = (n * step) * (n * step) * (1.0 + 1e-9);
   const Vec3 p_V = v.ToVolume(p_W);
-  const Eigen::Vector3i c = (p_V / h).array().floor().cast<int>();
+  const double h = v.voxel_size_m();
   Vec3 sum = Vec3::Zero();
   int count = 0;
   for (int k = -n; k <= n; ++k)
     for (int j = -n; j <= n; ++j)
       for (int i = -n; i <= n; ++i) {
-        const Eigen::Vector3i ijk = c + Eigen::Vector3i(i, j, k);
-        const Vec3 centre = v.VoxelCentre_V(ijk);
-        if ((centre - p_V).squaredNorm() > r2) continue;
+        const Vec3 d = Vec3(i, j, k) * step;
+        if (d.squaredNorm() > r2) continue;
+        const Vec3 q = p_V + d;
+        const Eigen::Vector3i ijk = (q / h).array().floor().cast<int>();
         if (!volume::InMask(kBoneMask, volume::LabelOf(v.Get(ijk)))) continue;
-        sum += centre;
+        sum += d;
         ++count;
       }
   if (count == 0) return fallback;
-  const Vec3 away_V = p_V - sum / count;
+  const Vec3 away_V = -sum / count;
   if (!(away_V.norm() > 1e-9)) return fallback;
   return v.X_WV().q * away_V.normalized();
 }
@@ -180,6 +192,37 @@ void ResetSimState(const SimModel& model, SimState* s) {
 
 namespace {
 
+// Bone occupancy at a point, trilinear between voxel centres (1 inside, 0
+// outside; the surface is its 0.5 level, where marching cubes puts it too).
+double BoneOccupancy(const volume::Volume& v, const Vec3& p_W) {
+  const double h = v.voxel_size_m();
+  const Vec3 g = v.ToVolume(p_W) / h - Vec3::Constant(0.5);
+  const Eigen::Vector3i i0 = g.array().floor().cast<int>();
+  const Vec3 t = g - i0.cast<double>();
+  double occ = 0.0;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3i d(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+    const double w = (d.x() ? t.x() : 1.0 - t.x()) * (d.y() ? t.y() : 1.0 - t.y()) * (d.z() ? t.z() : 1.0 - t.z());
+    if (volume::InMask(kBoneMask, volume::LabelOf(v.Get(i0 + d)))) occ += w;
+  }
+  return occ;
+}
+
+// How far a point inside bone lies below the surface along `dir` (unit,
+// outward): marching out in half-voxel steps to the occupancy's 0.5 level,
+// linearly interpolated; at most reach_m. Bounded: reach / (h/2) samples.
+double DepthBelowSurface_m(const volume::Volume& v, const Vec3& p_W, const Vec3& dir, double reach_m) {
+  const double step = 0.5 * v.voxel_size_m();
+  double prev_o = BoneOccupancy(v, p_W);
+  if (prev_o < 0.5) return 0.0;
+  for (double d = step; d <= reach_m + 1e-12; d += step) {
+    const double o = BoneOccupancy(v, p_W + dir * d);
+    if (o < 0.5) return d - step + (prev_o - 0.5) / (prev_o - o) * step;
+    prev_o = o;
+  }
+  return reach_m;
+}
+
 volume::Voxel VoxelAt(const volume::Volume& v, const Vec3& p_W) {
   const Eigen::Vector3i ijk = (v.ToVolume(p_W) / v.voxel_size_m()).array().floor().cast<int>();
   return v.Get(ijk);
@@ -203,10 +246,10 @@ int FindBoreAtTip(const SimModel& m, const SimState& s, const Frame& f) {
   for (int i = 0; i < kMaxPlacedWires; ++i) {
     const PlacedWire& b = s.wires[static_cast<size_t>(i)];
     if (!b.in_use || b.bore_depth_m < 0.5e-3) continue;
-    const Vec3 tip_H = s.X_W_hand.Inverse().Apply(f.p_W_tip);
+    const Vec3 tip_H = s.X_W_hand.Inverse().Apply(f.p_W_tool_tip);
     const double d = (tip_H - b.entry_H_m).dot(b.axis_H);
     const double radial = ((tip_H - b.entry_H_m) - b.axis_H * d).norm();
-    const Vec3 a_H = s.X_W_hand.q.conjugate() * f.a_W;
+    const Vec3 a_H = s.X_W_hand.q.conjugate() * f.a_W_tool;
     if (d > -0.3e-3 && d < b.bore_depth_m && radial < 0.5 * w->diameter_m + 0.3e-3 && AngleBetween(a_H, b.axis_H) < 0.26)
       return i;
   }
@@ -229,10 +272,10 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
         b.in_use = true;
         b.catalogue_id = s->drill.wire_id;
         b.instance = s->next_instance++;
-        b.entry_H_m = X_H_W.Apply(f.p_W_tip);
-        b.axis_H = X_H_W.q * f.a_W;
+        b.entry_H_m = X_H_W.Apply(f.p_W_entry);
+        b.axis_H = X_H_W.q * f.a_W_tool;
       } else {
-        b.tip_depth_m = std::clamp(DepthAlong(b, s->X_W_hand, f.p_W_tip), 0.0, b.bore_depth_m);
+        b.tip_depth_m = std::clamp(DepthAlong(b, s->X_W_hand, f.p_W_tool_tip), 0.0, b.bore_depth_m);
         b.catalogue_id = s->drill.wire_id;
       }
       s->drill.bore = slot;
@@ -249,15 +292,19 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       break;
     }
     case 2:  // Point locked → Axis locked: the axis is now the bore's
-      // The hinge's rest axis runs from the chuck through the tip Point
-      // locked held, so the hinge torque starts as the tip spring's torque
+      // The hinge's rest axis leans toward the tip Point locked held, so
+      // the hinge torque starts as the tip spring's torque
       // about C (Eq 2's Δ × F) instead of jumping to zero: with k_rot =
       // K_tip·L² (the ramp's start) and the lateral offset e of the tip,
       // K_R (A_cp × A_proxy) = L A_cp × K_tip e. The force row is already
       // continuous (same lateral gain, same offset).
       if (bore) {
-        const Vec3 to_lock_H = s->drill.lock_H_m - X_H_W.Apply(f.X_W_cp.p_m);
-        const Vec3 hinge_H = to_lock_H.norm() > 1e-6 ? Vec3(to_lock_H.normalized()) : bore->axis_H;
+        // Only the lateral offset leans the axis (the axial compression
+        // has no lever about C).
+        const Vec3 a_H = X_H_W.q * f.a_W;
+        const Vec3 e_H = s->drill.lock_H_m - X_H_W.Apply(f.p_W_tip);
+        const Vec3 lean_H = a_H * f.L + (e_H - e_H.dot(a_H) * a_H);
+        const Vec3 hinge_H = f.L > 1e-6 ? Vec3(lean_H.normalized()) : bore->axis_H;
         s->drill.proxy_H.q = AlignZ(X_H_W.q * f.X_W_cp.q, hinge_H);
       }
       break;
@@ -369,8 +416,13 @@ double Drill(const SimModel& m, SimState* s, const Frame& f, const device::Devic
   const bool rotating = r.drill_button && r.drill_rpm >= m.scenario.fsm.rotation_threshold_rpm;
   // The voxel just ahead of the tip decides what is cut and how fast. Its
   // own density, not a trilinear blend, which would mix in the eroded voxels
-  // behind the tip and make every cortex feel softer than it is.
-  const Vec3 ahead_W = BorePoint_W(b, s->X_W_hand, d0 + 0.5 * s->volume.voxel_size_m());
+  // behind the tip and make every cortex feel softer than it is. Sampled
+  // 0.9 h ahead: any voxel holding that point has its centre ahead of the
+  // tip (a centre is within √3/2 h of every point of its voxel), so it is
+  // never one the swept capsule already removed — at h/2 ahead, on an
+  // oblique bore, it sometimes was, and the tip dropped 1 % of the spring's
+  // compression in one tick.
+  const Vec3 ahead_W = BorePoint_W(b, s->X_W_hand, d0 + 0.9 * s->volume.voxel_size_m());
   const volume::Voxel ahead_voxel = VoxelAt(s->volume, ahead_W);
   const Tissue ahead = volume::LabelOf(ahead_voxel);
   const double rho = volume::DensityOf_gcc(ahead_voxel);
@@ -575,6 +627,8 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
   f.L = s->drill.wire_id > 0 ? s->drill.free_length_m : 0.0;
   f.a_W = f.X_W_cp.q * Vec3::UnitZ();
   f.p_W_tip = f.X_W_cp.p_m + f.a_W * f.L;
+  f.p_W_tool_tip = f.p_W_entry = f.p_W_tip;
+  f.a_W_tool = f.a_W;
 
   bool align_now = false;
   HandleCommand(m, s, in.command, out, &align_now);
@@ -613,19 +667,45 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
         out->contact = co.in_contact;
         out->X_W_driller = co.X_W_body;
       }
+      // The coupled tool: where the contact holds the body (the device's
+      // pose while nothing touches).
+      f.a_W_tool = out->X_W_driller.q * Vec3::UnitZ();
+      f.p_W_tool_tip = out->X_W_driller.p_m + f.a_W_tool * f.L;
+      f.p_W_entry = f.p_W_tool_tip;
       if (wire) {
         reentry_bore = FindBoreAtTip(m, *s, f);
-        const bool touches = reentry_bore >= 0 ||
-                             s->volume.CapsuleTouches(f.p_W_tip, f.p_W_tip, 0.5 * wire->diameter_m, kBoneMask);
-        if (touches) {
+        // The trocar point itself meets bone (not a wire-radius sphere,
+        // which touched 0.5 mm above the surface and put #2 1.5 mm deep).
+        const bool in_bone = BoneOccupancy(s->volume, f.p_W_tool_tip) >= 0.5;
+        if (reentry_bore >= 0 || in_bone) {
           normal_W = reentry_bore >= 0 ? Vec3(-(s->X_W_hand.q * s->wires[static_cast<size_t>(reentry_bore)].axis_H))
-                                       : SurfaceNormal_W(s->volume, f.p_W_tip, -f.a_W);
-          out->incidence_rad = AngleBetween(f.a_W, -normal_W);
+                                       : SurfaceNormal_W(s->volume, f.p_W_tool_tip, -f.a_W_tool);
+          out->incidence_rad = AngleBetween(f.a_W_tool, -normal_W);
           // The sharp tip holds only under the incidence limit; steeper, it
           // skids over the surface (paper section 2.2) and nothing locks.
           // A small margin below the slip angle: a wire that just slipped
           // (#12) does not lock again at the same angle.
           c.tip_touches_bone = out->incidence_rad <= m.scenario.fsm.max_incidence_angle_rad - kRelockMargin_rad;
+          if (reentry_bore < 0) {
+            // Where the tip is inside bone, the surface is at most a short
+            // way back along the normal (a bounded probe): that is the entry,
+            // and while the tip skids it is the tip's proxy.
+            const double depth = DepthBelowSurface_m(s->volume, f.p_W_tool_tip, normal_W, 2e-3);
+            f.p_W_entry = f.p_W_tool_tip + normal_W * depth;
+            if (!c.tip_touches_bone) {
+              // Skidding: the surface pushes the tip out along its normal
+              // (frictionless), with Eq 5's tip stiffness and damping, so
+              // the tip rides on the bone instead of sinking into it.
+              const physics::FixtureGains g = physics::PointLockedGains(fix, f.L);
+              const Vec3 lever = f.p_W_tip - f.X_W_cp.p_m;
+              const Vec3 v_tip = f.V_W_cp.v_mps + f.V_W_cp.w_radps.cross(lever);
+              const double push = g.k_lateral_Npm * depth - g.b_lateral_Nspm * std::min(0.0, v_tip.dot(normal_W));
+              const Vec3 F = normal_W * std::max(0.0, push);
+              contact_wrench.force_N += F;
+              contact_wrench.torque_Nm += lever.cross(F);
+              out->contact = true;
+            }
+          }
         }
       }
       break;
@@ -749,6 +829,12 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
       fi.X_W_proxy = {tip_W - axis_W * f.L, (s->X_W_hand.q * s->drill.proxy_H.q).normalized()};
       proxy_W = fi.X_W_proxy;
       raw = physics::FixtureWrench(s->fsm, fi);
+      // The force row's wire frame is the bore's: the hinge's rest axis
+      // (#2) may lean by the tip's lateral play, and with lateral and axial
+      // gains unequal a leaning frame would mix thrust into the side force.
+      physics::FixtureInput along_bore = fi;
+      along_bore.X_W_proxy.q = AlignZ(fi.X_W_proxy.q, axis_W);
+      raw.force_N = physics::FixtureWrench(s->fsm, along_bore).force_N;
       break;
     }
     case DrillState::kShiftWire: {

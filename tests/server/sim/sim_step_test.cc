@@ -81,8 +81,37 @@ TEST_P(PlateDrilling, TakesThicknessOverEq12Feed) {
   // The bore was eroded through: no cortical voxel is left on the axis.
   EXPECT_EQ(rig.state.volume.LabelAt({0, 0, -c.thickness_mm * 0.5e-3}), volume::Tissue::kAir);
   EXPECT_GT(rig.state.counters.removed_bone_m3, 0.0);
-  // Through the plate the FSM went Point locked -> Axis locked (#2).
-  EXPECT_EQ(rig.state.fsm, DrillState::kAxisLocked);
+  // Through a plate thicker than the cutting tip the FSM went Point locked
+  // -> Axis locked (#2); a thinner one is crossed before #2 can fire.
+  const double cutting_tip_m = rig.model->scenario.FindWire(rig.state.drill.wire_id)->cutting_tip_m;
+  if (c.thickness_mm * 1e-3 > cutting_tip_m) {
+    EXPECT_EQ(rig.state.fsm, DrillState::kAxisLocked);
+  }
+}
+
+// #1 locks the tip on the surface (the trocar point meets bone, not a
+// wire-radius sphere 0.5 mm above it) and #2 fires when the cutting tip is
+// immersed: at the cutting-tip length below the surface (paper Table 1).
+TEST(SimStep, EntryOnTheSurfaceAndTransition2AtTheCuttingTipLength) {
+  for (const double h : {0.25e-3, 0.1e-3, 0.05e-3}) {
+    PlateRig rig(3e-3, h);
+    rig.Touch();
+    const PlacedWire& b = rig.state.wires[static_cast<size_t>(rig.state.drill.bore)];
+    const double entry_z = b.entry_H_m.z();
+    for (int k = 0; k < 60000 && rig.state.fsm == DrillState::kPointLocked; ++k) rig.PushTick(12.0, 1500);
+    ASSERT_EQ(rig.state.fsm, DrillState::kAxisLocked);
+    const SimEvent* e = nullptr;
+    for (const auto& ev : rig.d.events)
+      if (ev.kind == SimEventKind::kTransition && ev.fsm.number == 2) e = &ev;
+    ASSERT_NE(e, nullptr);
+    const double tip_m = rig.model->scenario.FindWire(rig.state.drill.wire_id)->cutting_tip_m;
+    std::printf("[sim] h %.2f mm: entry %+.4f mm from the surface, #2 at %.4f mm deep (cutting tip %.2f mm)\n", h * 1e3,
+                entry_z * 1e3, e->depth_m * 1e3, tip_m * 1e3);
+    EXPECT_NEAR(entry_z, 0.0, 0.02e-3);                       // on the surface (the plate's top is z = 0)
+    EXPECT_GE(e->depth_m, tip_m);                             // fully immersed ...
+    EXPECT_LE(e->depth_m, tip_m + 0.02e-3);                   // ... and no deeper than a few ticks' feed
+    EXPECT_NEAR(-(b.entry_H_m.z() - e->depth_m), tip_m, 0.03e-3);  // in world: cutting tip below z = 0
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(ThreeTriples, PlateDrilling,
@@ -234,7 +263,7 @@ TEST(SimStep, StaleDeviceGivesZeroWrenchWithin5ms) {
 // force or torque in the tick of the transition beyond what one tick of the
 // motion itself changes.
 TEST(SimStep, TipSpringBecomesAHingeAndBackWithoutAStep) {
-  PlateRig rig(2e-3, 0.05e-3);
+  PlateRig rig(4e-3, 0.05e-3);  // thicker than the cutting tip: #2 is not the breakthrough
   rig.Touch();
   const double tilt = 2.0 * M_PI / 180.0;
   const Vec3 axis(std::sin(tilt), 0, -std::cos(tilt));
@@ -254,20 +283,23 @@ TEST(SimStep, TipSpringBecomesAHingeAndBackWithoutAStep) {
     }
     before = w;
   };
-  // In with rotation, pushing 4 N, until the cutting tip is immersed (#2).
+  // In with rotation, pushing 10 N, until the cutting tip is immersed (#2).
   double depth = 0.0;
-  for (int k = 0; k < 20000 && rig.state.fsm == DrillState::kPointLocked; ++k) {
+  for (int k = 0; k < 60000 && rig.state.fsm == DrillState::kPointLocked; ++k) {
     const PlacedWire& b = rig.state.wires[static_cast<size_t>(rig.state.drill.bore)];
-    depth = b.tip_depth_m + 4.0 / rig.state.ramp.current.k_axial_Npm;
-    const double lean = std::min(1.0, k / 300.0);  // the hand leans in and sideways
-    rig.d.Step(ReadingWithTip(Vec3(0, 0, -depth) + lean * side, axis, rig.L(), 1500));
+    depth = b.tip_depth_m + 10.0 / rig.state.ramp.current.k_axial_Npm;
+    // The hand leans in and sideways first, then starts the drill (so the
+    // bore keeps one axis: a tip that changes course while cutting drops
+    // into what it cut before, a step of its own).
+    const double lean = std::min(1.0, k / 300.0);
+    rig.d.Step(ReadingWithTip(Vec3(0, 0, -depth * lean) + lean * side, axis, rig.L(), k < 500 ? 0.0 : 1500.0));
     watch(2);
   }
   ASSERT_EQ(number, 2);
   std::printf("[sim] #2 with a sideways push: torque before %.4f N*m, step %.5f N*m, force step %.4f N\n",
               lever_torque_Nm, torque_step_Nm, force_step_N);
-  EXPECT_GT(lever_torque_Nm, 0.01);  // the tip spring did hold a lever torque
-  EXPECT_LE(torque_step_Nm, 0.05 * lever_torque_Nm);  // without the tilted rest axis: all of it
+  EXPECT_GT(lever_torque_Nm, 0.005);  // the tip spring did hold a lever torque
+  EXPECT_LE(torque_step_Nm, 0.02 * lever_torque_Nm);  // without the leaning rest axis: all of it
   EXPECT_LE(force_step_N, 0.05);
   // Out again, still sideways, without rotation, until #10.
   const double d0 = depth;
@@ -319,7 +351,7 @@ TEST(SimStep, PullOutWithRotationFeelsBoneMealAndReentryFollowsTheBore) {
 TEST(SimStep, FixtureFollowsTheHandWhenItMoves) {
   PlateRig rig(2e-3, 0.1e-3);
   rig.Touch();
-  for (int k = 0; k < 30000 && rig.d.out.p_W_tip_m.z() > -1.5e-3; ++k) rig.PushTick(10.0, 1500);
+  for (int k = 0; k < 60000 && rig.state.fsm == DrillState::kPointLocked; ++k) rig.PushTick(10.0, 1500);
   ASSERT_EQ(rig.state.fsm, DrillState::kAxisLocked);
   // Stop the drill: Fully locked, hold still.
   Vec3 tip = rig.d.out.p_W_tip_m;
