@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 
 #include "server/physics/feed_model.h"
 #include "tests/server/sim/sim_test_support.h"
@@ -312,6 +313,63 @@ TEST(SimStep, TipSpringBecomesAHingeAndBackWithoutAStep) {
   std::printf("[sim] #10 with a sideways push: torque before %.4f N*m, step %.5f N*m, force step %.4f N\n",
               lever_torque_Nm, torque_step_Nm, force_step_N);
   EXPECT_LE(force_step_N, 0.05);
+}
+
+// Randomised steep approaches: the wire comes in steeper than the lock
+// angle (it skids), is pushed into the plate, then tilted back under the
+// lock angle and drilled. The entry must be on the surface (not where the
+// pushed-in device tip was: that bone would never be cut, the wire would
+// tunnel), and no bone may be left on the bore's axis behind the tip.
+TEST(SimStep, RandomSteepApproachesEnterOnTheSurfaceAndLeaveNoBoneInTheBore) {
+  std::mt19937 rng(20261215);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  double deepest_entry_m = 0.0, worst_skid_depth_m = 0.0;
+  int uneroded = 0, checked = 0;
+  for (int seed = 0; seed < 12; ++seed) {
+    PlateRig rig(3e-3, 0.1e-3);
+    const double steep = (50.0 + 25.0 * u(rng)) * M_PI / 180.0;
+    const double az = 2 * M_PI * u(rng);
+    const double push_in = (0.3 + 1.5 * u(rng)) * 1e-3;  // how far the device tip is driven into the bone
+    const double back = (30.0 * u(rng)) * M_PI / 180.0;
+    const Vec3 side(std::cos(az), std::sin(az), 0);
+    const auto axis_at = [&](double a) { return Vec3(side * std::sin(a) - Vec3::UnitZ() * std::cos(a)); };
+    // Down along the steep axis from 3 mm above to push_in below the surface.
+    for (double z = 3e-3; z > -push_in; z -= 5e-6) {
+      rig.d.Step(ReadingWithTip({0, 0, z}, axis_at(steep), rig.L()));
+      ASSERT_EQ(rig.state.fsm, DrillState::kFree) << "seed " << seed << ": locked while steeper than the lock angle";
+      if (z < 0 && rig.d.out.contact) worst_skid_depth_m = std::max(worst_skid_depth_m, -z);
+    }
+    // Tilt back about the (pushed-in) device tip until #1 locks.
+    for (int k = 0; k <= 1000 && rig.state.fsm == DrillState::kFree; ++k) {
+      const double a = steep + (back - steep) * k / 1000.0;
+      rig.d.Step(ReadingWithTip({0, 0, -push_in}, axis_at(a), rig.L()));
+    }
+    ASSERT_EQ(rig.state.fsm, DrillState::kPointLocked) << "seed " << seed;
+    const PlacedWire& b = rig.state.wires[static_cast<size_t>(rig.state.drill.bore)];
+    deepest_entry_m = std::max(deepest_entry_m, -b.entry_H_m.z());
+    EXPECT_GE(b.entry_H_m.z(), -0.05e-3) << "seed " << seed << ": entry below the surface";
+    // Drill 1.5 mm along the bore.
+    for (int k = 0; k < 60000 && b.tip_depth_m < 1.5e-3; ++k) {
+      const Vec3 a = rig.state.X_W_hand.q * b.axis_H;
+      const double dev = b.tip_depth_m + 10.0 / rig.state.ramp.current.k_axial_Npm;
+      rig.d.Step(ReadingWithTip(rig.state.X_W_hand.Apply(b.entry_H_m) + a * dev, a, rig.L(), 1500));
+    }
+    ASSERT_GE(b.tip_depth_m, 1.5e-3) << "seed " << seed;
+    // The bore's axis from the plate's surface (z = 0, above a deep entry)
+    // to 0.2 mm behind the tip: no bone left.
+    const double d_surface = std::min(0.0, -b.entry_H_m.z() / b.axis_H.z());
+    for (double d = d_surface + 0.05e-3; d < b.tip_depth_m - 0.2e-3; d += 0.05e-3) {
+      const Vec3 p = rig.state.X_W_hand.Apply(b.entry_H_m + b.axis_H * d);
+      ++checked;
+      if (volume::InMask(volume::kBoneMask, rig.state.volume.LabelAt(p))) ++uneroded;
+    }
+  }
+  std::printf("[sim] 12 steep approaches (50-75 deg, pushed 0.3-1.8 mm in, tilted back): deepest entry %.3f mm below "
+              "the surface, %d of %d points on the bores' axes still bone\n",
+              deepest_entry_m * 1e3, uneroded, checked);
+  EXPECT_LE(deepest_entry_m, 0.05e-3);
+  EXPECT_EQ(uneroded, 0);
+  EXPECT_GT(checked, 100);
 }
 
 // Drills through, pulls out with rotation (bone meal felt), re-enters.
