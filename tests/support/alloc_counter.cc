@@ -5,26 +5,61 @@
 #include <cstdlib>
 #include <new>
 
+// Under AddressSanitizer its own allocator owns malloc/free (and memory its
+// interceptors hand out is freed through free), so only operator new is
+// counted there; in every other build malloc, calloc, realloc and the aligned
+// forms are counted too — Bullet allocates through btAlignedAlloc, which is
+// malloc.
+#if defined(__SANITIZE_ADDRESS__)
+#define KWSIM_COUNT_MALLOC 0
+#else
+#define KWSIM_COUNT_MALLOC 1
+#endif
+
+#if KWSIM_COUNT_MALLOC
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* __libc_memalign(std::size_t, std::size_t);
+void __libc_free(void*);
+}
+#endif
+
 namespace {
 
 std::atomic<long> g_allocations{0};
 std::atomic<bool> g_counting{false};
 
-void* Allocate(std::size_t size, std::size_t align) {
+inline void CountOne() {
   if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (size == 0) size = 1;
+}
+
+void* RawAlloc(std::size_t size, std::size_t align) {
+#if KWSIM_COUNT_MALLOC
+  return align <= alignof(std::max_align_t) ? __libc_malloc(size) : __libc_memalign(align, size);
+#else
   void* p = nullptr;
-  if (align <= alignof(std::max_align_t)) {
-    p = std::malloc(size);
-  } else if (posix_memalign(&p, align, size) != 0) {
-    p = nullptr;
-  }
-  return p;
+  if (align <= alignof(std::max_align_t)) return std::malloc(size);
+  return posix_memalign(&p, align, size) == 0 ? p : nullptr;
+#endif
+}
+
+void* Allocate(std::size_t size, std::size_t align) {
+  CountOne();
+  if (size == 0) size = 1;
+  return RawAlloc(size, align);
 }
 
 // Out of line, so that the compiler never sees a malloc paired with an
 // operator delete (-Wmismatched-new-delete): here they do match.
-[[gnu::noinline]] void Deallocate(void* p) noexcept { std::free(p); }
+[[gnu::noinline]] void Deallocate(void* p) noexcept {
+#if KWSIM_COUNT_MALLOC
+  __libc_free(p);
+#else
+  std::free(p);
+#endif
+}
 
 void* AllocateOrThrow(std::size_t n, std::size_t align) {
   void* p = Allocate(n, align);
@@ -34,6 +69,40 @@ void* AllocateOrThrow(std::size_t n, std::size_t align) {
 
 }  // namespace
 
+#if KWSIM_COUNT_MALLOC
+// The C allocator, counted the same way (glibc's own entry points behind).
+extern "C" {
+void* malloc(std::size_t n) {
+  CountOne();
+  return __libc_malloc(n);
+}
+void* calloc(std::size_t n, std::size_t size) {
+  CountOne();
+  return __libc_calloc(n, size);
+}
+void* realloc(void* p, std::size_t n) {
+  CountOne();
+  return __libc_realloc(p, n);
+}
+void free(void* p) { __libc_free(p); }
+int posix_memalign(void** out, std::size_t align, std::size_t n) {
+  CountOne();
+  void* p = __libc_memalign(align, n);
+  if (p == nullptr) return 12;  // ENOMEM
+  *out = p;
+  return 0;
+}
+void* aligned_alloc(std::size_t align, std::size_t n) {
+  CountOne();
+  return __libc_memalign(align, n);
+}
+void* memalign(std::size_t align, std::size_t n) {
+  CountOne();
+  return __libc_memalign(align, n);
+}
+}
+#endif
+
 namespace kwsim::test {
 
 AllocationCounter::AllocationCounter() {
@@ -42,6 +111,7 @@ AllocationCounter::AllocationCounter() {
 }
 AllocationCounter::~AllocationCounter() { g_counting = false; }
 long AllocationCounter::Count() const { return g_allocations.load(); }
+bool AllocationCounter::CountsMalloc() { return KWSIM_COUNT_MALLOC != 0; }
 
 }  // namespace kwsim::test
 

@@ -1,7 +1,10 @@
-// Counts heap allocations (every form of global operator new, on every
-// thread) while an AllocationCounter is alive: the "limit_malloc" guard of the
-// real-time tests. Linking kwsim_test_alloc replaces the global operator
-// new/delete of that test binary, so each allocation test is a binary of its own.
+// Counts heap allocations (every form of global operator new, and malloc,
+// calloc, realloc, posix_memalign, aligned_alloc and memalign — except under
+// AddressSanitizer, whose allocator owns those — on every thread) while an
+// AllocationCounter is alive: the "limit_malloc" guard of the real-time
+// tests. Linking kwsim_test_alloc replaces the global operator new/delete and
+// the C allocator of that test binary, so each allocation test is a binary of
+// its own.
 // Test-only.
 #pragma once
 
@@ -14,6 +17,8 @@ class AllocationCounter {
   AllocationCounter(const AllocationCounter&) = delete;
   AllocationCounter& operator=(const AllocationCounter&) = delete;
   long Count() const;    // allocations since construction
+  // Whether malloc and friends are counted in this build (not under ASan).
+  static bool CountsMalloc();
 };
 
 }  // namespace kwsim::test

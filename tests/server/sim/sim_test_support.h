@@ -3,6 +3,7 @@
 // directly with device readings computed per tick.
 #pragma once
 
+#include <cmath>
 #include <functional>
 #include <optional>
 #include <memory>
@@ -108,7 +109,11 @@ struct Driver {
 inline device::DeviceReading ReadingWithTip(const Vec3& p_tip, const Vec3& axis, double L, double rpm = 0.0,
                                             bool lever = false) {
   device::DeviceReading r;
-  r.X_W_cp.q = Quat::FromTwoVectors(Vec3::UnitZ(), axis).normalized();
+  // From "wire straight down" (180° about x), the smallest swing onto axis:
+  // continuous for axes near −z (FromTwoVectors(+z, −z) picks an arbitrary
+  // half turn, and a tilt starting there looked like a pose jump).
+  const Quat down(Eigen::AngleAxisd(M_PI, Vec3::UnitX()));
+  r.X_W_cp.q = (Quat::FromTwoVectors(-Vec3::UnitZ(), axis) * down).normalized();
   r.X_W_cp.p_m = p_tip - axis * L;
   r.drill_rpm = rpm;
   r.drill_button = rpm > 0.0;
