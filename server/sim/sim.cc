@@ -238,6 +238,24 @@ Vec3 BorePoint_W(const PlacedWire& b, const Pose& X_W_hand, double depth_m) {
   return X_W_hand.Apply(b.entry_H_m + b.axis_H * depth_m);
 }
 
+// The point whose voxel is "just ahead of the tip" at depth d: 0.1 h ahead,
+// unless that voxel was bone at load and is no longer — on an oblique bore
+// it may be one the swept capsule already removed, and taking it for air
+// made the tip drop 1 % of the spring's compression in one tick; then
+// 0.9 h ahead, where any voxel's centre is ahead of the tip (a centre is
+// within √3/2 h of every point of its voxel), so this bore never removed it.
+// A voxel that never was bone (a real gap) is what is ahead.
+Vec3 AheadOfTip_W(const PlacedWire& b, const Pose& X_W_hand, const volume::Volume& v, const volume::Volume& pristine,
+                  double d) {
+  const double h = v.voxel_size_m();
+  const Vec3 near_W = BorePoint_W(b, X_W_hand, d + 0.1 * h);
+  const Eigen::Vector3i ijk = (v.ToVolume(near_W) / h).array().floor().cast<int>();
+  const bool bone_now = volume::InMask(kBoneMask, volume::LabelOf(v.Get(ijk)));
+  const bool bone_at_load = volume::InMask(kBoneMask, volume::LabelOf(pristine.Get(ijk)));
+  if (bone_now || !bone_at_load) return near_W;
+  return BorePoint_W(b, X_W_hand, d + 0.9 * h);
+}
+
 // A bore the tip is entering again (Free state): tip inside the bore's
 // cylinder near or below its mouth and the wire roughly along it. -1: none.
 int FindBoreAtTip(const SimModel& m, const SimState& s, const Frame& f) {
@@ -416,13 +434,8 @@ double Drill(const SimModel& m, SimState* s, const Frame& f, const device::Devic
   const bool rotating = r.drill_button && r.drill_rpm >= m.scenario.fsm.rotation_threshold_rpm;
   // The voxel just ahead of the tip decides what is cut and how fast. Its
   // own density, not a trilinear blend, which would mix in the eroded voxels
-  // behind the tip and make every cortex feel softer than it is. Sampled
-  // 0.9 h ahead: any voxel holding that point has its centre ahead of the
-  // tip (a centre is within √3/2 h of every point of its voxel), so it is
-  // never one the swept capsule already removed — at h/2 ahead, on an
-  // oblique bore, it sometimes was, and the tip dropped 1 % of the spring's
-  // compression in one tick.
-  const Vec3 ahead_W = BorePoint_W(b, s->X_W_hand, d0 + 0.9 * s->volume.voxel_size_m());
+  // behind the tip and make every cortex feel softer than it is.
+  const Vec3 ahead_W = AheadOfTip_W(b, s->X_W_hand, s->volume, m.pristine, d0);
   const volume::Voxel ahead_voxel = VoxelAt(s->volume, ahead_W);
   const Tissue ahead = volume::LabelOf(ahead_voxel);
   const double rho = volume::DensityOf_gcc(ahead_voxel);
@@ -444,7 +457,17 @@ double Drill(const SimModel& m, SimState* s, const Frame& f, const device::Devic
       // the force quickly but without a step.
       const double reach = std::min((depth_dev - d0) * std::min(1.0, k_axial * dt / dp.soft_tissue_damping_Nspm), 2e-3);
       const auto probe = s->volume.ProbeSegment(ahead_W, BorePoint_W(b, s->X_W_hand, d0 + reach), kBoneMask);
-      d1 = probe.first_hit_fraction >= 0.0 ? d0 + probe.first_hit_fraction * reach : d0 + reach;
+      if (probe.first_hit_fraction >= 0.0) {
+        // The probe's first bone sample may lie inside the voxel it hit:
+        // back off to the surface (the occupancy's 0.5 level along the
+        // axis), or a hard push would skip up to a sample of bone uncut.
+        const double hit = d0 + probe.first_hit_fraction * reach;
+        const double back = DepthBelowSurface_m(s->volume, BorePoint_W(b, s->X_W_hand, hit), -axis_W,
+                                                s->volume.voxel_size_m());
+        d1 = std::max(d0, hit - back);
+      } else {
+        d1 = d0 + reach;
+      }
     }
   } else if (depth_dev < d0) {
     if (s->fsm == DrillState::kPointLocked) {
@@ -471,7 +494,7 @@ double Drill(const SimModel& m, SimState* s, const Frame& f, const device::Devic
 
   // Layers along the path: entering and leaving bone, far-cortex overshoot.
   const Vec3 tip_W = BorePoint_W(b, s->X_W_hand, d1);
-  const Tissue at_tip = s->volume.LabelAt(BorePoint_W(b, s->X_W_hand, d1 + 0.5 * s->volume.voxel_size_m()));
+  const Tissue at_tip = s->volume.LabelAt(AheadOfTip_W(b, s->X_W_hand, s->volume, m.pristine, d1));
   const bool in_bone = volume::InMask(kBoneMask, at_tip) || (d1 < b.bore_depth_m - 0.5e-3);
   if (in_bone != s->drill.tip_in_bone && d1 >= b.bore_depth_m - 1e-9) {
     SimEvent e;
