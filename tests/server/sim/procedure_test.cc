@@ -156,16 +156,6 @@ TEST(Procedure, NoForceStepAbove50mNPerTickAtAnyTransition) {
   EXPECT_LE(worst, 0.05);
 }
 
-TEST(Procedure, WithoutTheRampATransitionJerks) {
-  Scenario s = test::CoarseDefaultScenario();
-  s.fixtures.gain_ramp_time_constant_s = 0.0;  // alpha = 0: gains switch at once
-  const ProcedureRun run = RunDefault(s);
-  int worst_number = 0;
-  const double worst = MaxStepAtTransitions(run, &worst_number);
-  std::printf("[procedure] alpha = 0: largest step %.4f N (at #%d)\n", worst, worst_number);
-  EXPECT_GT(worst, 0.05);
-}
-
 TEST(Procedure, FixturesGenerateNoNetEnergy) {
   const ProcedureRun& run = DefaultRun();
   // Positive energy = put into the user's hand by the rendered wrench.

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 
+#include "server/device/sim_device.h"
 #include "server/physics/feed_model.h"
 #include "tests/server/sim/sim_test_support.h"
 
@@ -20,8 +21,8 @@ using test::ReadingWithTip;
 constexpr double kCorticalRho = 2.4195;
 
 struct PlateRig {
-  explicit PlateRig(double thickness_m, double h_m = 0.05e-3)
-      : model(MakeSimModel(test::PlateScenario(), test::MakePlate(thickness_m, kCorticalRho, h_m))),
+  explicit PlateRig(double thickness_m, double h_m = 0.05e-3, const Scenario& scenario = test::PlateScenario())
+      : model(MakeSimModel(scenario, test::MakePlate(thickness_m, kCorticalRho, h_m))),
         state(*model),
         d(*model, state) {}
   double L() const { return state.drill.free_length_m; }
@@ -263,6 +264,45 @@ TEST(SimStep, StaleDeviceGivesZeroWrenchWithin5ms) {
 // back, the proxies are initialised so the wrench carries on — no step in
 // force or torque in the tick of the transition beyond what one tick of the
 // motion itself changes.
+// The largest force step from the tick of #2 to 50 ticks later, with the
+// hand pushing sideways, for a scenario (the Eq 7 ramp on or off).
+double ForceStepAfter2(const Scenario& scenario) {
+  PlateRig rig(4e-3, 0.05e-3, scenario);
+  rig.Touch();
+  const double tilt = 2.0 * M_PI / 180.0;
+  const Vec3 axis(std::sin(tilt), 0, -std::cos(tilt));
+  double worst = 0.0;
+  int after = -1;
+  Vec3 last = Vec3::Zero();
+  for (int k = 0; k < 60000 && after < 50; ++k) {
+    const PlacedWire& b = rig.state.wires[static_cast<size_t>(rig.state.drill.bore)];
+    const double depth = b.tip_depth_m + 10.0 / rig.state.ramp.current.k_axial_Npm;
+    const double lean = std::min(1.0, k / 300.0);
+    rig.d.Step(ReadingWithTip(Vec3(0, 0, -depth * lean) + lean * Vec3(0.4e-3, 0, 0), axis, rig.L(), k < 500 ? 0.0 : 1500.0));
+    if (after < 0 && rig.state.fsm == DrillState::kAxisLocked) after = 0;
+    if (after >= 0) {
+      worst = std::max(worst, (rig.d.out.wrench.force_N - last).norm());
+      ++after;
+    }
+    last = rig.d.out.wrench.force_N;
+  }
+  return worst;
+}
+
+// Eq 7's ramp is what keeps #2 smooth when the lateral gain rises from
+// Eq 5's K_tip to K_T^max under a sideways push: switched in one tick, the
+// force jumps.
+TEST(SimStep, WithoutTheRampTransition2Jerks) {
+  Scenario instant = test::PlateScenario();
+  instant.fixtures.gain_ramp_time_constant_s = 0.0;
+  const double with_ramp = ForceStepAfter2(test::PlateScenario()), without = ForceStepAfter2(instant);
+  std::printf("[sim] #2 with a sideways push: largest force step within 50 ticks %.4f N with the ramp, %.4f N with "
+              "alpha = 0\n",
+              with_ramp, without);
+  EXPECT_LE(with_ramp, 0.05);
+  EXPECT_GT(without, 0.05);
+}
+
 TEST(SimStep, TipSpringBecomesAHingeAndBackWithoutAStep) {
   PlateRig rig(4e-3, 0.05e-3);  // thicker than the cutting tip: #2 is not the breakthrough
   rig.Touch();
@@ -370,6 +410,63 @@ TEST(SimStep, RandomSteepApproachesEnterOnTheSurfaceAndLeaveNoBoneInTheBore) {
   EXPECT_LE(deepest_entry_m, 0.05e-3);
   EXPECT_EQ(uneroded, 0);
   EXPECT_GT(checked, 100);
+}
+
+// Colgate's condition for a sampled spring: the handle's own damping b must
+// exceed K·T/2 (1 N·s/m at K_T^max and 1 kHz) or the zero-order hold feeds
+// energy in. A handle with b = 0.1 N·s/m and no friction, its velocity
+// estimated from positions as a device driver does, is held Fully locked at
+// the maximum gains and knocked 1 mm sideways, nobody holding it. The
+// fixture's damper (B_T^max) makes the loop passive; with the damper
+// removed (B = 0, a fixture made deliberately weak) only the passivity
+// controller stands between it and a sustained oscillation.
+struct KnockResult {
+  double late_amplitude_m = 0.0;  // peak lateral offset in the last 0.5 s
+  uint64_t pc_ticks = 0;
+};
+
+KnockResult KnockFullyLocked(double b_fixture_Nspm, bool controller) {
+  Scenario sc = test::PlateScenario();
+  sc.fixtures.b_trans_max_Nspm = b_fixture_Nspm;
+  sc.fixtures.passivity.enabled = controller;
+  PlateRig rig(4e-3, 0.1e-3, sc);
+  rig.Touch();
+  for (int k = 0; k < 60000 && rig.state.fsm == DrillState::kPointLocked; ++k) rig.PushTick(10.0, 1500);
+  for (int k = 0; k < 2500; ++k) rig.PushTick(0.0, 0.0);  // drill released: Fully locked, gains at the maximum
+  EXPECT_EQ(rig.state.fsm, DrillState::kFullyLocked);
+  device::SimDeviceModel handle;
+  handle.mass_kg = 0.25;
+  handle.damping_N_s_per_m = 0.1;  // a tenth of K T / 2 = 1 N*s/m
+  handle.friction_N = handle.friction_Nm = 0.0;
+  device::SimDeviceState hs;
+  hs.X_W_cp = rig.d.out.X_W_cp;
+  hs.X_W_cp.p_m.x() += 1e-3;  // the knock
+  const Vec3 rest = rig.d.out.X_W_cp.p_m;
+  KnockResult r;
+  const int n = 3000;
+  for (int k = 0; k < n; ++k) {
+    device::DeviceReading reading;
+    reading.X_W_cp = hs.X_W_cp;  // no velocity: the driver estimates it from positions
+    rig.d.Step(reading);
+    hs = device::SimDeviceStep(handle, hs, rig.d.out.wrench, Wrench{}, rig.model->dt_s);
+    if (k >= n - 500) r.late_amplitude_m = std::max(r.late_amplitude_m, std::abs(hs.X_W_cp.p_m.x() - rest.x()));
+  }
+  r.pc_ticks = rig.d.out.passivity_active_ticks;
+  return r;
+}
+
+TEST(SimStep, ColgateHandleBelowKTOver2StaysStableFullyLocked) {
+  const KnockResult fixture = KnockFullyLocked(10.0, true);
+  const KnockResult weak_pc = KnockFullyLocked(1e-6, true);
+  const KnockResult weak_off = KnockFullyLocked(1e-6, false);
+  std::printf("[sim] knocked 1 mm, handle b = 0.1 N*s/m < K T/2: amplitude in the last 0.5 s %.4f mm (B_T^max), "
+              "%.4f mm (B = 0, passivity controller, %llu ticks damped), %.4f mm (B = 0, no controller)\n",
+              fixture.late_amplitude_m * 1e3, weak_pc.late_amplitude_m * 1e3,
+              static_cast<unsigned long long>(weak_pc.pc_ticks), weak_off.late_amplitude_m * 1e3);
+  EXPECT_LT(fixture.late_amplitude_m, 0.01e-3);
+  EXPECT_LT(weak_pc.late_amplitude_m, 0.1e-3);
+  EXPECT_GT(weak_pc.pc_ticks, 0u);
+  EXPECT_GT(weak_off.late_amplitude_m, 0.5e-3);  // sustained (growing) without anything passive
 }
 
 // Drills through, pulls out with rotation (bone meal felt), re-enters.
