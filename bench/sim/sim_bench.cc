@@ -9,6 +9,11 @@
 // 2. RunProcedure's speed as a multiple of real time at the default 0.25 mm
 //    phantom.
 // 3. The default phantom's stored bytes and build time.
+// 4. The worst-case Free tick at 0.05 mm voxels: a wire tip dragged over a
+//    cortical plate steeper than the lock angle, skidding (the surface normal,
+//    the depth below the surface, the Bullet contact of the shaft) — target
+//    p99.99 <= 200 us.
+// 5. The passivity observer + controller per tick (ns).
 // Prints one JSON line per figure (bench/support/report.h): median, p99,
 // p99.9, p99.99 and max, never a mean alone.
 // --quick: one run of the first 30 s of the procedure (approach, touch and
@@ -20,6 +25,8 @@
 #include <time.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <cstdio>
@@ -27,6 +34,7 @@
 #include <vector>
 
 #include "bench/support/report.h"
+#include "server/physics/passivity.h"
 #include "common/volume/phantom.h"
 #include "common/volume/volume.h"
 #include "server/physics/fsm.h"
@@ -119,6 +127,65 @@ void ReportQuantiles(const std::string& prefix, const std::vector<double>& us, c
   Report(kBench, prefix + "_max", Quantile(us, 1.0), "us");
 }
 
+// A cortical plate, top at z = 0, at voxel size h (section 4).
+kwsim::volume::Volume MakeBenchPlate(double h_m) {
+  const double width = 16e-3, below = 5e-3, above = 3e-3;
+  const Eigen::Vector3i dims(static_cast<int>(width / h_m), static_cast<int>(width / h_m),
+                             static_cast<int>((above + below) / h_m));
+  kwsim::volume::Volume v(dims, h_m, kwsim::Pose{kwsim::Vec3(-width / 2, -width / 2, -below), kwsim::Quat::Identity()});
+  const auto bone = kwsim::volume::MakeVoxel(kwsim::volume::Tissue::kCortical, 2.4195);
+  for (int k = 0; k < dims.z(); ++k) {
+    if (-below + (k + 0.5) * h_m > 0.0 || -below + (k + 0.5) * h_m < -3e-3) continue;
+    for (int j = 0; j < dims.y(); ++j)
+      for (int i = 0; i < dims.x(); ++i) v.Set({i, j, k}, bone);
+  }
+  return v;
+}
+
+// Section 4: `seconds` of a tip skidding in circles over the plate at 55°.
+void TimeSkid(double h_m, double seconds, std::vector<double>* us, std::vector<double>* cpu_us) {
+  sim::Scenario sc = sim::DefaultScenario();
+  sc.name = "bench-plate";
+  sc.plan.entry_H_m = kwsim::Vec3::Zero();
+  sc.plan.direction_H = -kwsim::Vec3::UnitZ();
+  sc.X_W_hand = kwsim::Pose{};
+  sc.timeline = {};
+  const auto model = sim::MakeSimModel(sc, MakeBenchPlate(h_m));
+  sim::SimState state(*model);
+  sim::SimInput in;
+  sim::SimOutput out;
+  const double L = state.drill.free_length_m, a = 55.0 * M_PI / 180.0;
+  const auto ticks = static_cast<int>(seconds / model->dt_s);
+  us->reserve(us->size() + static_cast<size_t>(ticks));
+  cpu_us->reserve(cpu_us->size() + static_cast<size_t>(ticks));
+  for (int k = 1; k <= ticks; ++k) {
+    const double t = k * model->dt_s;
+    // Down onto the plate over the first 0.5 s, then 0.3 mm into it, circling.
+    const double depth = std::min(1.0, t / 0.5) * 0.3e-3 - (1.0 - std::min(1.0, t / 0.5)) * 1e-3;
+    const kwsim::Vec3 tip(2e-3 * std::cos(t), 2e-3 * std::sin(t), -depth);
+    const kwsim::Vec3 axis(std::sin(a) * std::cos(0.5 * t), std::sin(a) * std::sin(0.5 * t), -std::cos(a));
+    in.reading.X_W_cp.q = (kwsim::Quat::FromTwoVectors(-kwsim::Vec3::UnitZ(), axis) *
+                           kwsim::Quat(Eigen::AngleAxisd(M_PI, kwsim::Vec3::UnitX())))
+                              .normalized();
+    const kwsim::Vec3 p = tip - axis * L;
+    in.reading.V_W_cp.v_mps = (p - in.reading.X_W_cp.p_m) / model->dt_s;
+    in.reading.X_W_cp.p_m = p;
+    in.reading.time_s = in.now_s = t;
+    in.reading.seq = static_cast<uint64_t>(k);
+    timespec cpu_a, wa, wb, cpu_b;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &cpu_a);
+    clock_gettime(CLOCK_MONOTONIC, &wa);
+    sim::SimStep(*model, in, &state, &out);
+    clock_gettime(CLOCK_MONOTONIC, &wb);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &cpu_b);
+    if (t > 0.6) {  // on the bone
+      us->push_back(Us(wa, wb));
+      cpu_us->push_back(Us(cpu_a, cpu_b));
+    }
+  }
+  if (state.fsm != DrillState::kFree) std::fprintf(stderr, "kwsim-bench-sim: the skid locked (state %d)\n", int(state.fsm));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -193,6 +260,36 @@ int main(int argc, char** argv) {
     Report(kBench, "procedure_speed", Quantile(speed, 0.5), "x", ">=50");
     Report(kBench, "procedure_speed_min", Quantile(speed, 0.0), "x", ">=50");
     Report(kBench, "procedure_wall_s", Quantile(wall_s, 0.5), "s");
+
+    // 4. The Free tick skidding on bone at 0.05 mm voxels.
+    std::vector<double> skid_us, skid_cpu_us;
+    TimeSkid(0.05e-3, quick ? 5.0 : 20.0, &skid_us, &skid_cpu_us);
+    Report(kBench, "free_skid_0.05mm_samples", static_cast<double>(skid_us.size()), "count");
+    ReportQuantiles("free_skid_0.05mm", skid_us, "<=50", "<=200");
+    ReportQuantiles("free_skid_0.05mm_cpu", skid_cpu_us);
+
+    // 5. The passivity observer and controller, per tick.
+    {
+      const kwsim::physics::PassivityParams pp;
+      kwsim::physics::PassivityState ps;
+      ps.energy_J = -1e-3;  // owed: the controller does its whole work every call
+      kwsim::Wrench w{kwsim::Vec3(1.0, 0.5, -2.0), kwsim::Vec3(0.01, 0.0, 0.02)};
+      const kwsim::Twist v{kwsim::Vec3(0.01, 0.02, -0.01), kwsim::Vec3(0.1, 0.0, 0.2)};
+      constexpr int kCalls = 2000000;
+      double sink = 0.0;
+      const double t0 = NowS();
+      for (int i = 0; i < kCalls; ++i) {
+        ps = kwsim::physics::ObservePassivity(ps, w, v, {}, 1e-3);
+        const auto pc = kwsim::physics::ControlPassivity(pp, ps, w, v, {}, 1e-3);
+        ps = pc.state;
+        ps.energy_J = -1e-3 - 1e-12 * (i & 7);
+        sink += pc.wrench.force_N.x();
+        w.force_N.x() = 1.0 + 1e-9 * (i & 15);
+      }
+      const double ns = (NowS() - t0) / kCalls * 1e9;
+      Report(kBench, "passivity_ns_per_tick", ns, "ns", "<=1000");
+      if (sink == 12345.0) std::fprintf(stderr, "%f\n", sink);  // keep the loop
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "kwsim-bench-sim: %s\n", e.what());
     return 1;
