@@ -276,7 +276,7 @@ class RemoteProcedure : public test::ServerFixture {};
 TEST_F(RemoteProcedure, ScriptedRemoteDeviceDrivesAllTwelveTransitions) {
   auto server = std::make_unique<Subprocess>(std::vector<std::string>{
       test::BinPath("kwsim-server"), "--scenario", scenario_, "--device", "remote", "--clock", "realtime", "--duration",
-      "120"});
+      "120", "--summary-json", (dir_ / "remote-summary.json").string()});
   ASSERT_TRUE(server->WaitForLine("kwsim-server: ready", 60s)) << server->output();
   const auto wall0 = Clock::now();
 
@@ -557,6 +557,18 @@ TEST_F(RemoteProcedure, ScriptedRemoteDeviceDrivesAllTwelveTransitions) {
   server->Kill(SIGTERM);
   EXPECT_EQ(server->Wait(30s), 0) << server->output();
   EXPECT_NE(server->output().find("13 transitions"), std::string::npos) << server->output();
+  // Passivity over the remote-device procedure, as the server's observer saw
+  // it (the remote hand is a position source: whatever the fixtures did,
+  // they handed it no energy beyond a small bound).
+  std::ifstream summary_in(dir_ / "remote-summary.json");
+  ASSERT_TRUE(summary_in.good());
+  const auto summary = nlohmann::json::parse(summary_in);
+  const auto& pas = summary["passivity"];
+  std::printf("[remote] passivity observer: at least %+.5f J, at the end %+.5f J; controller %llu ticks, took out %.5f J\n",
+              pas["min_energy_J"].get<double>(), pas["energy_J"].get<double>(),
+              static_cast<unsigned long long>(pas["active_ticks"].get<uint64_t>()), pas["dissipated_J"].get<double>());
+  EXPECT_GE(pas["min_energy_J"].get<double>(), -2e-3);
+  EXPECT_GE(pas["energy_J"].get<double>(), -2e-3);
 }
 
 }  // namespace
