@@ -139,13 +139,58 @@ SimState::SimState(const SimModel& model) : volume(model.pristine), watchdog(mod
   contact = std::make_unique<contact::ContactWorld>(model.contact, L, w ? w->diameter_m : 1e-3);
   for (size_t i = 0; i < model.bone_meshes.size(); ++i)
     contact->AddMesh(model.bone_meshes[i], volume.X_WV(), "bone_" + std::to_string(i));
+  contact_wires_mesh = contact->AddMesh(DiscardedWiresMesh_V(model, *this), volume.X_WV(), "discarded_wires");
   contact_wire_length_m = L;
   contact_wire_id = w ? w->id : 0;
   ResetSimState(model, this);
 }
 
+contact::ContactMesh DiscardedWiresMesh_V(const SimModel& m, const SimState& s) {
+  contact::ContactMesh mesh;
+  const Pose X_VH = m.X_HV.Inverse();
+  constexpr int kSides = 8;
+  for (int i = 0; i < kMaxPlacedWires; ++i) {
+    const PlacedWire& b = s.wires[static_cast<size_t>(i)];
+    const bool discarded = b.in_use && i != s.drill.bore && b.catalogue_id > 0 && b.bore_depth_m > 0.0;
+    const WireSpec* w = discarded ? m.scenario.FindWire(b.catalogue_id) : nullptr;
+    if (!w) continue;
+    const Vec3 tip_V = X_VH.Apply(b.entry_H_m + b.axis_H * b.tip_depth_m);
+    const Vec3 rear_V = X_VH.Apply(b.entry_H_m + b.axis_H * (b.tip_depth_m - w->length_m));
+    const Vec3 a = (tip_V - rear_V).normalized();
+    const Vec3 u = a.unitOrthogonal(), v = a.cross(u);
+    const auto base = static_cast<uint32_t>(mesh.vertices_m.size());
+    const double r = 0.5 * w->diameter_m;
+    for (int k = 0; k < kSides; ++k) {
+      const double t = 2.0 * M_PI * k / kSides;
+      const Vec3 radial = r * (std::cos(t) * u + std::sin(t) * v);
+      mesh.vertices_m.push_back(rear_V + radial);
+      mesh.vertices_m.push_back(tip_V + radial);
+    }
+    mesh.vertices_m.push_back(rear_V);
+    mesh.vertices_m.push_back(tip_V);
+    const uint32_t c_rear = base + 2 * kSides, c_tip = c_rear + 1;
+    for (int k = 0; k < kSides; ++k) {
+      const uint32_t r0 = base + 2 * k, t0 = r0 + 1, r1 = base + 2 * ((k + 1) % kSides), t1 = r1 + 1;
+      // Sides (outward: counter-clockwise seen from outside) and end caps;
+      // the contact world turns closed parts outward in any case.
+      mesh.indices.insert(mesh.indices.end(), {r0, r1, t1, r0, t1, t0, c_rear, r1, r0, c_tip, t0, t1});
+    }
+  }
+  if (mesh.indices.empty()) {
+    // A speck 4 m away: nothing the tool reaches.
+    mesh.vertices_m = {Vec3(4, 4, 4), Vec3(4.001, 4, 4), Vec3(4, 4.001, 4)};
+    mesh.indices = {0, 1, 2};
+  }
+  return mesh;
+}
+
 void RefreshContactTool(const SimModel& model, SimState* s) {
   if (!s->contact) return;
+  if (s->contact_wires_stale && s->contact_wires_mesh >= 0) {
+    s->contact->ReplaceMesh(s->contact_wires_mesh, ViewOf(DiscardedWiresMesh_V(model, *s)));
+    s->contact->SetMeshPose(s->contact_wires_mesh, s->volume.X_WV());
+    s->contact_wires_stale = false;
+  }
   const WireSpec* w = MountedWire(model, *s);
   const double L = w ? s->drill.free_length_m : 0.0;
   s->contact->SetTool(L, w ? w->diameter_m : 1e-3);
@@ -183,6 +228,10 @@ void ResetSimState(const SimModel& model, SimState* s) {
   s->counters = {};
   s->counters.wires_used = w ? 1 : 0;
   if (s->contact) {
+    if (s->contact_wires_mesh >= 0) {
+      s->contact_wires_stale = true;
+      RefreshContactTool(model, s);  // no wire left in the bone
+    }
     for (int i = 0; i < s->contact->mesh_count(); ++i) s->contact->SetMeshPose(i, s->volume.X_WV());
     if (std::abs(s->contact_wire_length_m - s->drill.free_length_m) > 1e-6 || s->contact_wire_id != s->drill.wire_id)
       RefreshContactTool(model, s);
@@ -347,6 +396,7 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       // The contact body was left where Free last saw it (before #1): put it
       // on the device, or its coupling would pull the hand back there.
       if (s->contact) s->contact->Reset(f.X_W_cp);
+      s->contact_wires_stale = true;  // the wire left behind is a collider now
       break;
     case 6: {  // Free → Align wire: geodesic to the discarded wire's rear tip
       const PlacedWire& b = s->wires[static_cast<size_t>(s->align_wire)];
@@ -369,6 +419,7 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
       s->drill.free_length_m = (w ? w->length_m : 0.1) - fix.align_axial_offset_m;
       s->drill.bore = s->align_wire;
       s->align_wire = -1;
+      s->contact_wires_stale = true;  // back in the chuck: no longer an obstacle
       SimEvent e;
       e.kind = SimEventKind::kWireRemounted;
       e.time_s = ev.time_s;
@@ -683,7 +734,8 @@ void SimStep(const SimModel& m, const SimInput& in, SimState* s, SimOutput* out)
       // contact waits for it (Eq 1: nothing is rendered meanwhile).
       const double tool_L = s->drill.wire_id > 0 ? s->drill.free_length_m : 0.0;
       s->contact_tool_stale = std::abs(tool_L - s->contact_wire_length_m) > 1e-6 ||
-                              (s->drill.wire_id > 0 && s->drill.wire_id != s->contact_wire_id);
+                              (s->drill.wire_id > 0 && s->drill.wire_id != s->contact_wire_id) ||
+                              s->contact_wires_stale;
       if (s->contact && !s->contact_tool_stale) {
         const auto co = s->contact->Step(f.X_W_cp, f.V_W_cp, dt);
         contact_wrench = co.coupling_wrench;

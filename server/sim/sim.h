@@ -118,6 +118,11 @@ struct SimState {
   double contact_wire_length_m = -1.0;  // what the contact tool was built for
   int contact_wire_id = 0;
   bool contact_tool_stale = false;      // the mounted wire changed: RefreshContactTool
+  // The wires left in the bone are colliders for the Free-state tool: one
+  // contact mesh (in the volume frame) rebuilt by RefreshContactTool after
+  // #5 or #7 changed which wires are left.
+  int contact_wires_mesh = -1;
+  bool contact_wires_stale = false;
   device::StalenessWatchdog watchdog;
   device::RecoveryRamp recovery;
   // The actuators' heat (continuous-force supervision): the device's, so a
@@ -218,11 +223,17 @@ std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario, volume::Volume 
 void ResetSimState(const SimModel& model, SimState* state);
 // Non-RT. Rebuilds the Free-state contact tool for the mounted wire after
 // SimStep flagged state->contact_tool_stale (a wire was discarded, selected
-// or shifted); until then the contact renders nothing.
+// or shifted), and the discarded wires' collider (contact_wires_stale);
+// until then the contact renders nothing.
 void RefreshContactTool(const SimModel& model, SimState* state);
 
 // RT. One servo tick.
 void SimStep(const SimModel& model, const SimInput& input, SimState* state, SimOutput* out) noexcept;
+
+// Non-RT. The discarded wires as closed 8-sided prisms of their diameter
+// from rear end to tip, in the volume frame (a far-away speck when none is
+// left: a contact mesh cannot be empty).
+contact::ContactMesh DiscardedWiresMesh_V(const SimModel& model, const SimState& state);
 
 // Bone surface normal (outward) at a world point from the density gradient;
 // falls back to `fallback` where the gradient vanishes. RT.

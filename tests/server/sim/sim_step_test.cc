@@ -469,6 +469,53 @@ TEST(SimStep, ColgateHandleBelowKTOver2StaysStableFullyLocked) {
   EXPECT_GT(weak_off.late_amplitude_m, 0.5e-3);  // sustained (growing) without anything passive
 }
 
+// A wire left in the bone (#5) is an obstacle in Free: the next wire's
+// shaft, swept sideways into the protruding part, is pushed back.
+TEST(SimStep, ADiscardedWireIsAColliderInFree) {
+  PlateRig rig(4e-3, 0.1e-3);
+  rig.Touch();
+  for (int k = 0; k < 60000 && rig.d.out.depth_m < 2.6e-3; ++k) rig.PushTick(10.0, 1500);
+  ASSERT_EQ(rig.state.fsm, DrillState::kAxisLocked);
+  for (int k = 0; k < 50; ++k) rig.PushTick(0.0, 0.0);  // #3
+  ASSERT_EQ(rig.state.fsm, DrillState::kFullyLocked);
+  Vec3 tip = rig.d.out.p_W_tip_m;
+  const double depth = rig.d.out.depth_m;
+  // Lever pressed (#4); the chuck slides back up the wire until it leaves it (#5).
+  double L = rig.L();
+  for (int k = 0; k < 2000 && rig.state.fsm != DrillState::kFree; ++k) {
+    rig.d.Step(ReadingWithTip(tip, -Vec3::UnitZ(), L, 0.0, true));
+    L += 0.05e-3;
+  }
+  ASSERT_EQ(rig.state.fsm, DrillState::kFree);
+  ASSERT_TRUE(rig.state.contact_wires_stale);  // #5 left a wire behind
+  RefreshContactTool(*rig.model, &rig.state);  // between ticks, as the server does
+  SimCommand select;
+  select.kind = SimCommand::Kind::kSelectWire;
+  select.wire_id = 1;
+  const Vec3 away(8e-3, 0, 40e-3);
+  // The empty chuck moves up and aside (no jump: the watchdog would hold it).
+  const Vec3 cp0 = tip + Vec3(0, 0, L);
+  for (int k = 1; k <= 400; ++k)
+    rig.d.Step(ReadingWithTip(cp0 + (away + Vec3(0, 0, 0.07) - cp0) * (k / 400.0), -Vec3::UnitZ(), 0.0));
+  for (int k = 0; k < 5; ++k) rig.d.Step(ReadingWithTip(away, -Vec3::UnitZ(), 0.07), k == 0 ? select : SimCommand{});
+  ASSERT_NE(rig.state.drill.wire_id, 0);
+  if (rig.state.contact_tool_stale) RefreshContactTool(*rig.model, &rig.state);
+  // Sweep the new wire (vertical, tip 40 mm above the plate) toward the old one.
+  double max_push_N = 0.0, closest_m = 1.0;
+  bool contact = false;
+  for (double x = 8e-3; x > 0.0; x -= 0.01e-3) {
+    rig.d.Step(ReadingWithTip(Vec3(x, 0, 40e-3), -Vec3::UnitZ(), rig.L()));
+    max_push_N = std::max(max_push_N, rig.d.out.wrench.force_N.x());
+    contact = contact || rig.d.out.contact;
+    closest_m = std::min(closest_m, rig.d.out.X_W_driller.p_m.x());
+  }
+  std::printf("[sim] discarded wire (%.2f mm deep): the new wire's body stopped %.2f mm from its axis, push %.2f N\n",
+              depth * 1e3, closest_m * 1e3, max_push_N);
+  EXPECT_TRUE(contact);
+  EXPECT_GT(max_push_N, 1.0);         // pushed back (+x), hard
+  EXPECT_GT(closest_m, 0.9e-3);       // the two 1.2 mm wires do not pass through each other
+}
+
 // Drills through, pulls out with rotation (bone meal felt), re-enters.
 TEST(SimStep, PullOutWithRotationFeelsBoneMealAndReentryFollowsTheBore) {
   PlateRig rig(2e-3, 0.1e-3);
