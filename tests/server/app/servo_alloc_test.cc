@@ -3,6 +3,10 @@
 // allocates nothing, in every state of the default procedure.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+
+#include "server/app/remote_device.h"
 #include "server/app/servo.h"
 #include "server/sim/procedure.h"
 #include "tests/support/alloc_counter.h"
@@ -43,6 +47,59 @@ TEST(ServoAlloc, TheServerTickAllocatesNothing) {
   EXPECT_GT(state.counters.removed_bone_m3, 0.0);
   EXPECT_EQ(state.counters.transitions, 11u);
   EXPECT_TRUE(servo.tool().Load().tick > 100000);
+}
+
+// The same whole tick with the remote-device backend (samples arriving in
+// its seqlock as the comm thread delivers them) and the tracked hand moving
+// every tick (its seqlock), the scripted operator standing in for the
+// remote hand and the malloc family counted too.
+TEST(ServoAlloc, TheServerTickWithARemoteDeviceAndAMovingHandAllocatesNothing) {
+  sim::Scenario sc = sim::DefaultScenario();
+  sc.phantom.voxel_size_m = 0.5e-3;
+  auto model = sim::MakeSimModel(sc);
+  sim::SimState state(*model);
+  auto hand = sim::MakeScenarioDevice(*model);
+  RemoteDevice remote(sc.device);
+  ServoLoop servo(*model, state, remote, ClockMode::kVirtual);
+  long allocations = 0;
+  bool states[6] = {};
+  EventMessage e;
+  BrickMessage b;
+  uint64_t seq = 0;
+  const auto one_tick = [&](int k, bool count) {
+    device::DeviceReading r;
+    hand->Read(&r);
+    r.time_s = state.time_s + model->dt_s;  // arrives just before the tick
+    r.seq = ++seq;
+    remote.Push(r);
+    servo.hand_pose().Store(Pose{sc.X_W_hand.p_m + Vec3(0, 0, 0.2e-3 * std::sin(1e-3 * k)), sc.X_W_hand.q});
+    {
+      kwsim::test::AllocationCounter counter;
+      servo.RunInline(1);
+      if (count) allocations += counter.Count();
+    }
+    hand->Write(remote.LatestWrench());
+    hand->SetWireLength(state.drill.wire_id > 0 ? state.drill.free_length_m : 0.0);
+  };
+  for (int k = 0; k < 10; ++k) one_tick(k, false);  // first touch of every buffer
+  for (int k = 10; k < 62000; ++k) {  // to the wire left in the bone (#5)
+    one_tick(k, true);
+    states[static_cast<int>(state.fsm)] = true;
+    if (servo.needs_maintenance()) sim::RefreshContactTool(*model, &state);
+    while (servo.events().TryPop(&e)) {
+    }
+    while (servo.events_for_main().TryPop(&e)) {
+    }
+    while (servo.bricks().TryPop(&b)) {
+    }
+  }
+  std::printf("[servo] remote device + moving hand, %llu ticks: %ld allocations (malloc counted: %s), %u transitions\n",
+              static_cast<unsigned long long>(servo.tool().Load().tick), allocations,
+              kwsim::test::AllocationCounter::CountsMalloc() ? "yes" : "no, ASan", state.counters.transitions);
+  EXPECT_EQ(allocations, 0);
+  for (int i = 0; i <= 4; ++i) EXPECT_TRUE(states[i]) << "state " << i << " never seen";
+  EXPECT_GE(state.counters.transitions, 5u);
+  EXPECT_EQ(state.counters.device_faults, 0u);
 }
 
 }  // namespace
