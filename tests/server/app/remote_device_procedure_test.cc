@@ -573,6 +573,9 @@ TEST_F(RemoteProcedure, ScriptedRemoteDeviceDrivesAllTwelveTransitions) {
   // with 16 ms gaps).
   EXPECT_GE(pas["min_energy_J"].get<double>(), -5e-3);
   EXPECT_GE(pas["energy_J"].get<double>(), -5e-3);
+  // It trims what the fixtures and the sampling give away, no more.
+  EXPECT_LE(pas["dissipated_J"].get<double>(), 0.02);
+  EXPECT_LT(pas["active_ticks"].get<uint64_t>(), summary["ticks"].get<uint64_t>() / 4);
 }
 
 }  // namespace

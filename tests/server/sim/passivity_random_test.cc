@@ -141,6 +141,8 @@ TEST(PassivityRandom, NoSeedHandsTheUserEnergyBeyondASmallBound) {
   EXPECT_GE(aligned, 2);
   EXPECT_LE(worst_surplus, 1e-3);
   EXPECT_GE(worst_observer, -2e-3);
+  // The controller trims; it does not take over: under 1 % of the ticks.
+  EXPECT_LT(pc_ticks, static_cast<uint64_t>(kSeeds) * 100000u / 100u);
 }
 
 }  // namespace

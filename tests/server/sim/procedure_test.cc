@@ -169,6 +169,7 @@ TEST(Procedure, FixturesGenerateNoNetEnergy) {
               run.min_observer_J, static_cast<unsigned long long>(run.pc_ticks), run.pc_dissipated_J);
   EXPECT_GE(run.min_observer_J, -1e-3);
   EXPECT_LE(run.pc_dissipated_J, 1e-3);
+  EXPECT_LT(run.pc_ticks, run.force.size() / 100);  // acting in under 1 % of the ticks
 }
 
 TEST(Procedure, NoSustainedOscillationWhileHeldFullyLocked) {
