@@ -87,7 +87,7 @@ Vec3 SurfaceNormal_W(const volume::Volume& v, const Vec3& p_W, const Vec3& fallb
   // tick at 0.05 mm).
   constexpr double kRadius_m = 1.5e-3;
   const double step = std::max(v.voxel_size_m(), kRadius_m / kSurfaceNormalHalfWidth);
-  const int n = std::min(kSurfaceNormalHalfWidth, std::max(1, static_cast<int>(std::ceil(kRadius_m / step))));
+  const int n = std::max(1, static_cast<int>(std::ceil(kRadius_m / step - 1e-9)));  // <= kSurfaceNormalHalfWidth
   const double r2 = (n * step) * (n * step) * (1.0 + 1e-9);
   const Vec3 p_V = v.ToVolume(p_W);
   const double h = v.voxel_size_m();

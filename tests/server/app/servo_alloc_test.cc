@@ -14,18 +14,34 @@
 namespace kwsim::server {
 namespace {
 
-TEST(ServoAlloc, TheServerTickAllocatesNothing) {
+// The default scenario on 0.5 mm voxels (same physics, faster to build).
+sim::Scenario CoarseDefault() {
   sim::Scenario sc = sim::DefaultScenario();
   sc.phantom.voxel_size_m = 0.5e-3;
-  auto model = sim::MakeSimModel(sc);
+  return sc;
+}
+
+// What the main thread and the comm thread do between ticks: take the
+// events and bricks off the servo's queues.
+void DrainQueues(ServoLoop& servo) {
+  EventMessage e;
+  BrickMessage b;
+  while (servo.events().TryPop(&e)) {
+  }
+  while (servo.events_for_main().TryPop(&e)) {
+  }
+  while (servo.bricks().TryPop(&b)) {
+  }
+}
+
+TEST(ServoAlloc, TheServerTickAllocatesNothing) {
+  auto model = sim::MakeSimModel(CoarseDefault());
   sim::SimState state(*model);
   auto dev = sim::MakeScenarioDevice(*model);
   ServoLoop servo(*model, state, *dev, ClockMode::kVirtual, dev.get());
   servo.RunInline(10);  // first touch of every buffer
   long allocations = 0;
   bool states[6] = {};
-  EventMessage e;
-  BrickMessage b;
   for (int chunk = 0; chunk < 10000; ++chunk) {  // 100 s in 10-tick chunks
     {
       kwsim::test::AllocationCounter counter;
@@ -35,12 +51,7 @@ TEST(ServoAlloc, TheServerTickAllocatesNothing) {
     states[static_cast<int>(state.fsm)] = true;
     // Off the servo: what the main thread and the comm thread do.
     if (state.contact_tool_stale) sim::RefreshContactTool(*model, &state);
-    while (servo.events().TryPop(&e)) {
-    }
-    while (servo.events_for_main().TryPop(&e)) {
-    }
-    while (servo.bricks().TryPop(&b)) {
-    }
+    DrainQueues(servo);
   }
   EXPECT_EQ(allocations, 0);
   for (int i = 0; i < 6; ++i) EXPECT_TRUE(states[i]) << "state " << i << " never seen between chunks";
@@ -54,8 +65,7 @@ TEST(ServoAlloc, TheServerTickAllocatesNothing) {
 // every tick (its seqlock), the scripted operator standing in for the
 // remote hand and the malloc family counted too.
 TEST(ServoAlloc, TheServerTickWithARemoteDeviceAndAMovingHandAllocatesNothing) {
-  sim::Scenario sc = sim::DefaultScenario();
-  sc.phantom.voxel_size_m = 0.5e-3;
+  const sim::Scenario sc = CoarseDefault();
   auto model = sim::MakeSimModel(sc);
   sim::SimState state(*model);
   auto hand = sim::MakeScenarioDevice(*model);
@@ -63,8 +73,6 @@ TEST(ServoAlloc, TheServerTickWithARemoteDeviceAndAMovingHandAllocatesNothing) {
   ServoLoop servo(*model, state, remote, ClockMode::kVirtual);
   long allocations = 0;
   bool states[6] = {};
-  EventMessage e;
-  BrickMessage b;
   uint64_t seq = 0;
   const auto one_tick = [&](int k, bool count) {
     device::DeviceReading r;
@@ -86,12 +94,7 @@ TEST(ServoAlloc, TheServerTickWithARemoteDeviceAndAMovingHandAllocatesNothing) {
     one_tick(k, true);
     states[static_cast<int>(state.fsm)] = true;
     if (servo.needs_maintenance()) sim::RefreshContactTool(*model, &state);
-    while (servo.events().TryPop(&e)) {
-    }
-    while (servo.events_for_main().TryPop(&e)) {
-    }
-    while (servo.bricks().TryPop(&b)) {
-    }
+    DrainQueues(servo);
   }
   std::printf("[servo] remote device + moving hand, %llu ticks: %ld allocations (malloc counted: %s), %u transitions\n",
               static_cast<unsigned long long>(servo.tool().Load().tick), allocations,

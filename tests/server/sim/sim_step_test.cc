@@ -350,8 +350,9 @@ TEST(SimStep, TipSpringBecomesAHingeAndBackWithoutAStep) {
     watch(10);
   }
   ASSERT_EQ(number, 10);
-  std::printf("[sim] #10 with a sideways push: torque before %.4f N*m, step %.5f N*m, force step %.4f N\n",
-              lever_torque_Nm, torque_step_Nm, force_step_N);
+  // (The hinge's torque is let go at #10: the shallow tip pivots. Only the
+  // force must carry on.)
+  std::printf("[sim] #10 with a sideways push: force step %.4f N\n", force_step_N);
   EXPECT_LE(force_step_N, 0.05);
 }
 
@@ -366,10 +367,14 @@ TEST(SimStep, RandomSteepApproachesEnterOnTheSurfaceAndLeaveNoBoneInTheBore) {
   double deepest_entry_m = 0.0, worst_skid_depth_m = 0.0;
   int uneroded = 0, checked = 0;
   for (int seed = 0; seed < 12; ++seed) {
-    PlateRig rig(3e-3, 0.1e-3);
+    PlateRig rig(5e-3, 0.1e-3);
     const double steep = (50.0 + 25.0 * u(rng)) * M_PI / 180.0;
     const double az = 2 * M_PI * u(rng);
-    const double push_in = (0.3 + 1.5 * u(rng)) * 1e-3;  // how far the device tip is driven into the bone
+    // How far the device tip is driven into the bone. (An entry left at the
+    // pushed-in tip is caught by the entry check below: it lies at most
+    // 0.9 mm deep, and the swept capsule also erodes up to 2 r behind an
+    // entry, so the bore check guards the erosion along the bore, not this.)
+    const double push_in = (0.5 + 2.5 * u(rng)) * 1e-3;
     const double back = (30.0 * u(rng)) * M_PI / 180.0;
     const Vec3 side(std::cos(az), std::sin(az), 0);
     const auto axis_at = [&](double a) { return Vec3(side * std::sin(a) - Vec3::UnitZ() * std::cos(a)); };
@@ -389,7 +394,7 @@ TEST(SimStep, RandomSteepApproachesEnterOnTheSurfaceAndLeaveNoBoneInTheBore) {
     deepest_entry_m = std::max(deepest_entry_m, -b.entry_H_m.z());
     EXPECT_GE(b.entry_H_m.z(), -0.05e-3) << "seed " << seed << ": entry below the surface";
     // Drill 1.5 mm along the bore.
-    for (int k = 0; k < 60000 && b.tip_depth_m < 1.5e-3; ++k) {
+    for (int k = 0; k < 90000 && b.tip_depth_m < 1.5e-3; ++k) {
       const Vec3 a = rig.state.X_W_hand.q * b.axis_H;
       const double dev = b.tip_depth_m + 10.0 / rig.state.ramp.current.k_axial_Npm;
       rig.d.Step(ReadingWithTip(rig.state.X_W_hand.Apply(b.entry_H_m) + a * dev, a, rig.L(), 1500));
@@ -404,7 +409,7 @@ TEST(SimStep, RandomSteepApproachesEnterOnTheSurfaceAndLeaveNoBoneInTheBore) {
       if (volume::InMask(volume::kBoneMask, rig.state.volume.LabelAt(p))) ++uneroded;
     }
   }
-  std::printf("[sim] 12 steep approaches (50-75 deg, pushed 0.3-1.8 mm in, tilted back): deepest entry %.3f mm below "
+  std::printf("[sim] 12 steep approaches (50-75 deg, pushed 0.5-3 mm in, tilted back): deepest entry %.3f mm below "
               "the surface, %d of %d points on the bores' axes still bone\n",
               deepest_entry_m * 1e3, uneroded, checked);
   EXPECT_LE(deepest_entry_m, 0.05e-3);
@@ -511,6 +516,7 @@ TEST(SimStep, ADiscardedWireIsAColliderInFree) {
   }
   std::printf("[sim] discarded wire (%.2f mm deep): the new wire's body stopped %.2f mm from its axis, push %.2f N\n",
               depth * 1e3, closest_m * 1e3, max_push_N);
+  EXPECT_GT(depth, 2.5e-3);  // the discarded wire stands in its bore
   EXPECT_TRUE(contact);
   EXPECT_GT(max_push_N, 1.0);         // pushed back (+x), hard
   EXPECT_GT(closest_m, 0.9e-3);       // the two 1.2 mm wires do not pass through each other
