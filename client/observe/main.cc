@@ -16,6 +16,7 @@
 
 #include "client/core/session_mirror.h"
 #include "common/dds/participant.h"
+#include "common/rt/thread_priority.h"
 
 namespace {
 
@@ -32,6 +33,7 @@ struct Options {
   double duration_s = 0.0;
   double interval_s = 1.0;
   bool exit_when_gone = false;
+  int nice = rt::kClientNice;
 };
 
 class Printer {
@@ -135,7 +137,15 @@ int main(int argc, char** argv) {
   app.add_option("--duration", o.duration_s, "seconds to watch (0: until Ctrl-C)")->check(CLI::Range(0.0, 1e7));
   app.add_option("--interval", o.interval_s, "seconds between status lines")->check(CLI::Range(0.05, 3600.0));
   app.add_flag("--exit-when-gone", o.exit_when_gone, "exit (code 1) when the server is gone");
+  app.add_option("--nice", o.nice,
+                 "scheduling nice value (0-19): on the haptic PC a client yields the CPU to the servo when that runs "
+                 "without SCHED_FIFO")
+      ->check(CLI::Range(0, 19));
   CLI11_PARSE(app, argc, argv);
+  // Before the participant: DDS's threads inherit it.
+  if (const rt::ReniceResult rn = rt::ReniceProcess(o.nice); rn.failed > 0) {
+    std::fprintf(stderr, "kwsim-observe: --nice %d: %s\n", o.nice, rn.error.c_str());
+  }
   signal(SIGINT, OnSignal);
   signal(SIGTERM, OnSignal);
 

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstring>
 
+#include "common/rt/thread_priority.h"
 #include "server/sim/procedure.h"
 
 namespace kwsim::server {
@@ -78,6 +79,7 @@ void ServoLoop::Start(uint64_t ticks) {
   // Touch the per-tick storage now so the first ticks do not fault pages in.
   snapshot_ = ToolSnapshot{};
   started_ = false;
+  starter_tid_ = rt::CurrentThreadId();
   thread_ = std::thread([this, ticks] { Run(ticks); });
   // Wait until the servo thread reported its scheduling (scheduling() is
   // read by the caller right after Start).
@@ -105,6 +107,21 @@ void ServoLoop::Resume() { pause_requested_ = false; }
 void ServoLoop::Run(uint64_t ticks) {
   if (clock_ == ClockMode::kRealtime) {
     scheduling_ = SetUpRealtime();
+    if (!scheduling_.realtime_granted) {
+      // The unprivileged remedy: every other server thread (DDS's, the
+      // publishers, the receiver) yields to this one; the thread that
+      // started us stays, so a restarted servo is created at nice 0 again.
+      const std::string slice = rt::RequestFairSlice(100000);
+      if (!slice.empty()) scheduling_.note += "; short slice refused (" + slice + ")";
+      const rt::ReniceResult rn = rt::ReniceThreadsExcept({starter_tid_, rt::CurrentThreadId()}, rt::kServerBackgroundNice);
+      if (rn.failed == 0) {
+        scheduling_.others_nice = rt::kServerBackgroundNice;
+        scheduling_.note += "; the server's other " + std::to_string(rn.reniced) + " threads at nice " +
+                            std::to_string(rt::kServerBackgroundNice);
+      } else {
+        scheduling_.note += "; lowering the other threads failed (" + rn.error + ")";
+      }
+    }
   } else {
     scheduling_.note = "virtual clock: no real-time scheduling requested";
   }

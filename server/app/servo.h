@@ -10,6 +10,8 @@
 // (no allocation, no locks, no logging, no DDS).
 #pragma once
 
+#include <sys/types.h>
+
 #include <atomic>
 #include <cstdint>
 #include <memory>
@@ -128,6 +130,9 @@ struct LoopStats {
 struct SchedulingReport {
   bool realtime_granted = false;  // SCHED_FIFO
   bool memory_locked = false;     // mlockall
+  // Without SCHED_FIFO: the nice value every other thread of the server was
+  // raised to so the servo (nice 0) wins the CPU (0: not done).
+  int others_nice = 0;
   std::string note;               // why not, when not
 };
 
@@ -214,6 +219,7 @@ class ServoLoop {
   std::atomic<bool> paused_{false};
   std::atomic<bool> needs_maintenance_{false};
   std::atomic<bool> started_{false};
+  pid_t starter_tid_ = 0;  // the thread that called Start: it keeps its priority
   int64_t spin_ns_ = 100000;  // 100 µs: see set_spin_us  // scheduling_ is set; the loop runs
   SchedulingReport scheduling_;
 

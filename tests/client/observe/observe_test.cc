@@ -2,6 +2,7 @@
 // real kwsim-server: started late, killed, restarted — the same history each
 // time; the server stopped — "server gone" within 1 s; four of them at 1 kHz
 // receive every tick, and at 250 Hz exactly every 4th tick.
+#include <algorithm>
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -89,6 +90,7 @@ TEST_F(ObserveE2E, FourObserversAtOneKilohertzGetEveryTickAndAt250HzEveryFourthT
     auto server = Server({"--clock", "realtime", "--duration", "9", "--toolstate-rate", "1000"});
     std::vector<std::unique_ptr<Subprocess>> observers;
     for (int i = 0; i < 4; ++i) observers.push_back(Observe({"--duration", "6"}));
+    std::vector<double> rates;  // ServerStatus.loop_rate_hz, every window the observers saw
     for (size_t i = 0; i < observers.size(); ++i) {
       ASSERT_EQ(observers[i]->Wait(30s), 0);
       const auto exit = Events(*observers[i], "exit");
@@ -108,10 +110,11 @@ TEST_F(ObserveE2E, FourObserversAtOneKilohertzGetEveryTickAndAt250HzEveryFourthT
       EXPECT_GT(received, 0u);
 #endif
       EXPECT_EQ(exit[0]["toolstate_off_grid"].get<uint64_t>(), 0u);
-      // ServerStatus.loop_rate_hz is measured over its window, not the nominal rate.
       const auto status = Events(*observers[i], "status");
       ASSERT_FALSE(status.empty());
-      EXPECT_NEAR(status.back()["loop_rate_hz"].get<double>(), 1000.0, 50.0);
+      for (const auto& st : status) {
+        if (st.contains("loop_rate_hz") && st["loop_rate_hz"].get<double>() > 0.0) rates.push_back(st["loop_rate_hz"]);
+      }
       // The continuous-limit supervision reaches the wire: the desktop
       // device's force limit (10 N cold, never below its 3 N continuous).
       EXPECT_GE(status.back()["force_limit_N"].get<double>(), 3.0);
@@ -120,6 +123,20 @@ TEST_F(ObserveE2E, FourObserversAtOneKilohertzGetEveryTickAndAt250HzEveryFourthT
       EXPECT_LE(status.back()["continuous_load"].get<double>(), 1.0);
     }
     EXPECT_EQ(server->Wait(30s), 0);
+    // ServerStatus.loop_rate_hz is measured over its window, not the nominal
+    // rate: never above 1000 Hz by more than the window's clock reading, and
+    // 1000 Hz in the typical window while four 1 kHz subscribers join and
+    // decode the volume on this 2-core machine. One window may lose more on a
+    // VM whose host stalls the vCPU (a plain 1 ms sleeper here, idle, under
+    // SCHED_FIFO: ~5 wake-ups a second over 1 ms late, the worst 9 ms).
+    ASSERT_GE(rates.size(), 4u);
+    std::sort(rates.begin(), rates.end());
+    const double median = rates[rates.size() / 2];
+    std::printf("[observe] loop rate over %zu windows: min %.1f Hz, median %.1f Hz, max %.1f Hz\n", rates.size(),
+                rates.front(), median, rates.back());
+    EXPECT_LE(rates.back(), 1002.0);
+    EXPECT_GE(median, 950.0);
+    EXPECT_GE(rates.front(), 700.0);
   }
   {
     auto server = Server({"--clock", "realtime", "--duration", "5"});

@@ -1,1 +1,2 @@
 kwsim_add_test(test_rt_primitives SOURCES rt_primitives_test.cc LIBS kwsim_rt)
+kwsim_add_test(test_rt_thread_priority SOURCES thread_priority_test.cc LIBS kwsim_rt)
