@@ -17,6 +17,7 @@
 #include "common/volume/volume.h"
 #include "server/sim/scenario.h"
 #include "tests/server/app/server_fixture.h"
+#include "tests/support/stall_probe.h"
 #include "tests/support/subprocess.h"
 
 namespace kwsim {
@@ -216,25 +217,32 @@ TEST_F(ServerE2E, ClientKilledMidSessionLeavesTheServoUndisturbed) {
   };
   std::this_thread::sleep_for(2500ms);
   const kwsim_ServerStatus before = latest();
+  // The VM's own stalls over the same seconds, measured the servo's way.
+  test::StallProbe probe;
   clients[0]->Kill(SIGKILL);  // a client dies without saying goodbye
   clients[0]->Wait(5s);
   std::this_thread::sleep_for(3000ms);
   const kwsim_ServerStatus after = latest();
-  std::printf("[e2e] before kill: ticks %llu overruns %llu p99 %.0f us; after: ticks %llu overruns %llu p99 %.0f us\n",
+  const test::StallProbe::Figures noise = probe.Stop();
+  std::printf("[e2e] before kill: ticks %llu overruns %llu p99 %.0f us; after: ticks %llu overruns %llu p99 %.0f us; "
+              "a probe sleeping the servo's way meanwhile (%s): %llu late over 1 ms, p99 %.0f us\n",
               static_cast<unsigned long long>(before.ticks), static_cast<unsigned long long>(before.overruns),
               before.period_error_p99_us, static_cast<unsigned long long>(after.ticks),
-              static_cast<unsigned long long>(after.overruns), after.period_error_p99_us);
+              static_cast<unsigned long long>(after.overruns), after.period_error_p99_us,
+              noise.realtime ? "SCHED_FIFO" : "normal priority", static_cast<unsigned long long>(noise.late_over_1ms),
+              noise.p99_us);
   ASSERT_GT(before.ticks, 0u);
   EXPECT_GE(after.ticks, before.ticks + 2500);  // still 1 kHz
-  // The dead reader costs the servo nothing. A servo that waited on DDS for
-  // it would overrun hundreds of ticks and show a period error of
-  // milliseconds; this VM alone deschedules even a SCHED_FIFO thread now and
-  // then (0-16 overruns in 3 s, window p99 up to ~300 µs seen without any
-  // kill), so the bounds sit above that noise. The figures are per 1 s
-  // window. Sanitizer builds are too slow for timing.
+  // The dead reader costs the servo nothing: no more overruns and no larger
+  // period error than the machine's own noise. A servo that waited on DDS
+  // for it would overrun hundreds of ticks and show a period error of
+  // milliseconds; the VM alone stalls even a SCHED_FIFO thread now and then
+  // (0-60 overruns in 3 s seen without any kill), which the probe measures.
+  // The p99 figures are per 1 s window. Sanitizer builds are too slow for timing.
 #if !defined(__SANITIZE_ADDRESS__)
-  EXPECT_LE(after.overruns - before.overruns, 50u);
-  EXPECT_LE(after.period_error_p99_us, 1000.0);
+  EXPECT_GT(noise.wakeups, 2500u);
+  EXPECT_LE(after.overruns - before.overruns, 2 * noise.late_over_1ms + 20);
+  EXPECT_LE(after.period_error_p99_us, std::max(1000.0, 3.0 * noise.p99_us));
 #endif
   EXPECT_EQ(server->Wait(30s), 0) << server->output();
 }
