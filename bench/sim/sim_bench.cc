@@ -26,6 +26,7 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -35,6 +36,8 @@
 
 #include "bench/support/report.h"
 #include "server/physics/passivity.h"
+#include "server/sim/bone_collider.h"
+#include "server/contact/contact_world.h"
 #include "common/volume/phantom.h"
 #include "common/volume/volume.h"
 #include "server/physics/fsm.h"
@@ -289,6 +292,56 @@ int main(int argc, char** argv) {
       const double ns = (NowS() - t0) / kCalls * 1e9;
       Report(kBench, "passivity_ns_per_tick", ns, "ns", "<=1000");
       if (sink == 12345.0) std::fprintf(stderr, "%f\n", sink);  // keep the loop
+    }
+
+    // 6. The bone collider following the bores (sim/bone_collider.h), on the
+    // default 0.25 mm phantom after the default procedure: what the mesher
+    // thread spends per update (the bores only: it must stay under its
+    // 100 ms update interval) and when a bore reaches a new chunk (the base
+    // too), and what the servo thread spends swapping it in.
+    {
+      const auto model = kwsim::sim::MakeSimModel(kwsim::sim::DefaultScenario());
+      kwsim::sim::SimState state(*model);
+      kwsim::sim::RunProcedure(*model, &state);
+      kwsim::sim::BoneColliderMesher mesher(model->pristine, model->bone_meshes.at(0));
+      std::array<kwsim::volume::Voxel, kwsim::volume::kBrickVoxels> a, b;
+      int edited = 0;
+      for (int32_t id = 0; id < state.volume.brick_count(); ++id) {
+        model->pristine.CopyBrick(id, a);
+        state.volume.CopyBrick(id, b);
+        if (a == b) continue;
+        mesher.SetBrick(id, b);
+        ++edited;
+      }
+      double t0 = NowS();
+      const kwsim::sim::BoneColliderUpdate first = mesher.Rebuild();
+      auto bores = kwsim::contact::BuildMeshGeometry(model->contact, kwsim::contact::ViewOf(first.bores), "bores");
+      auto base = kwsim::contact::BuildMeshGeometry(model->contact, kwsim::contact::ViewOf(first.base), "bone_0");
+      const double with_base_ms = (NowS() - t0) * 1e3;
+      // A later update: one edited brick again, its chunks only.
+      for (int32_t id = 0; id < state.volume.brick_count(); ++id) {
+        model->pristine.CopyBrick(id, a);
+        state.volume.CopyBrick(id, b);
+        if (a != b) {
+          mesher.SetBrick(id, b);
+          break;
+        }
+      }
+      t0 = NowS();
+      const kwsim::sim::BoneColliderUpdate later = mesher.Rebuild();
+      auto bores2 = kwsim::contact::BuildMeshGeometry(model->contact, kwsim::contact::ViewOf(later.bores), "bores");
+      const double bores_ms = (NowS() - t0) * 1e3;
+      // The servo's part: two pointer swaps, back and forth.
+      constexpr int kSwaps = 2000;
+      t0 = NowS();
+      for (int i = 0; i < kSwaps; ++i) bores2 = state.contact->SwapMeshGeometry(state.contact_bores_mesh, std::move(bores2));
+      const double swap_us = (NowS() - t0) / kSwaps * 1e6;
+      Report(kBench, "bone_collider_edited_bricks", edited, "count");
+      Report(kBench, "bone_collider_fine_chunks", static_cast<double>(first.fine_chunks), "count");
+      Report(kBench, "bone_collider_triangles", static_cast<double>((first.base.indices.size() + first.bores.indices.size()) / 3), "count");
+      Report(kBench, "bone_collider_update_with_base_ms", with_base_ms, "ms");
+      Report(kBench, "bone_collider_update_ms", bores_ms, "ms", "<=100");
+      Report(kBench, "bone_collider_swap_us", swap_us, "us", "<=20");
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "kwsim-bench-sim: %s\n", e.what());

@@ -46,6 +46,9 @@ class SpscQueue {
     return true;
   }
 
+  // Any thread: nothing was queued at the moment of the call.
+  bool empty() const noexcept { return head_.load(std::memory_order_acquire) == tail_.load(std::memory_order_acquire); }
+
   // Pushes refused because the queue was full (any thread may read).
   uint64_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
   static constexpr size_t capacity() { return Capacity; }

@@ -333,6 +333,7 @@ int main(int argc, char** argv) {
 
   const auto& c = state->counters;
   const server::LoopStats stats = servo->stats().Load();
+  const server::BoneMesherStats mesher = servo->mesher_stats();
   nlohmann::json summary = {
       {"scenario", model->scenario.name},
       {"clock", o.clock},
@@ -358,6 +359,13 @@ int main(int argc, char** argv) {
                      {"active_ticks", state->passivity.active_ticks},
                      {"max_damping_Nspm", state->passivity.max_alpha_Nspm}}},
       {"device_faults", c.device_faults},
+      {"bone_collider", {{"rebuilds", mesher.rebuilds},
+                         {"base_rebuilds", mesher.base_rebuilds},
+                         {"fine_chunks", mesher.fine_chunks},
+                         {"last_rebuild_ms", mesher.last_rebuild_ms},
+                         {"bricks", mesher.bricks},
+                         {"bricks_dropped", mesher.bricks_dropped},
+                         {"swapped_in", state->bone_collider_drilled}}},
       {"volume_hash", volume::HexHash(comm ? comm->volume_hash() : state->volume.ContentHash())},
       {"loop", {{"period_error_p50_us", stats.period_error_p50_us},
                 {"period_error_p99_us", stats.period_error_p99_us},

@@ -40,13 +40,16 @@ const char* ToString(ClockMode mode) { return mode == ClockMode::kRealtime ? "re
 
 ServoLoop::ServoLoop(const sim::SimModel& model, sim::SimState& state, device::HapticDevice& device, ClockMode clock,
                      device::SimulatedDevice* scripted)
-    : model_(model), state_(state), device_(device), clock_(clock), scripted_(scripted) {
+    : model_(model), state_(state), device_(device), clock_(clock), scripted_(scripted), mesher_(model) {
   epoch_ns_ = MonoNs() - static_cast<int64_t>(state.time_s * 1e9);
 }
 
 ServoLoop::~ServoLoop() { Stop(); }
 
 void ServoLoop::OnStateReplaced() {
+  // The mesher's copy of the volume is the old attempt's: start it afresh
+  // (what it still had queued is dropped).
+  if (mesher_running_) mesher_.Start(state_.volume);
   removed_reported_m3_ = state_.counters.removed_bone_m3;
   epoch_ns_ = MonoNs() - static_cast<int64_t>(state_.time_s * 1e9);
 }
@@ -80,10 +83,17 @@ void ServoLoop::Start(uint64_t ticks) {
   snapshot_ = ToolSnapshot{};
   started_ = false;
   starter_tid_ = rt::CurrentThreadId();
+  // Before the servo thread: it lowers every thread but itself and us.
+  StartBoneMesher();
   thread_ = std::thread([this, ticks] { Run(ticks); });
   // Wait until the servo thread reported its scheduling (scheduling() is
   // read by the caller right after Start).
   while (!started_.load(std::memory_order_acquire)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+}
+
+void ServoLoop::StartBoneMesher() {
+  mesher_.Start(state_.volume);
+  mesher_running_ = true;
 }
 
 void ServoLoop::Stop() {
@@ -94,6 +104,8 @@ void ServoLoop::Stop() {
 void ServoLoop::Join() {
   if (thread_.joinable()) thread_.join();
   running_ = false;
+  mesher_.Stop();
+  mesher_running_ = false;
 }
 
 void ServoLoop::Pause() {
@@ -210,6 +222,15 @@ void ServoLoop::RunInline(uint64_t ticks) {
 
 void ServoLoop::Tick(double now_s) {
   ++tick_;
+  // Between two ticks: the mesher's new bone collider, if one is ready
+  // (pointer swaps; the replaced geometry goes back to be freed there).
+  ColliderSwap sw;
+  if (mesher_.TakeSwap(&sw)) {
+    if (sw.base)
+      mesher_.GiveBack(state_.contact->SwapMeshGeometry(state_.contact_bone_mesh, contact::MeshGeometryPtr(sw.base)).release());
+    mesher_.GiveBack(state_.contact->SwapMeshGeometry(state_.contact_bores_mesh, contact::MeshGeometryPtr(sw.bores)).release());
+    state_.bone_collider_drilled = true;
+  }
   // Device in. A backend without a fresh sample leaves the last one: the
   // watchdog in SimStep judges its age.
   device_.Read(&in_.reading);
@@ -275,6 +296,7 @@ void ServoLoop::Tick(double now_s) {
       b.batch_removed_m3 = last ? state_.counters.removed_bone_m3 - removed_reported_m3_ : 0.0;
       state_.volume.CopyBrick(b.id, b.voxels);
       if (bricks_.TryPush(b) && last) removed_reported_m3_ = state_.counters.removed_bone_m3;
+      if (mesher_running_) mesher_.Bricks().TryPush(b);
     }
   }
   needs_maintenance_.store(state_.contact_tool_stale, std::memory_order_release);

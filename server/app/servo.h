@@ -23,6 +23,8 @@
 #include "common/rt/spsc_queue.h"
 #include "common/rt/wake_signal.h"
 #include "common/volume/volume.h"
+#include "server/app/bone_mesher.h"
+#include "server/app/brick_message.h"
 #include "server/device/device.h"
 #include "server/device/sim_device.h"
 #include "server/sim/sim.h"
@@ -87,15 +89,6 @@ struct EventMessage {
   double depth_m = 0.0;
   Vec3 p_W_tip_m = Vec3::Zero();
   double incidence_rad = 0.0;
-};
-
-// An edited brick, copied out of the volume in the tick that changed it.
-struct BrickMessage {
-  int32_t id = 0;
-  uint64_t edit_seq = 0;         // the servo's batch number (one per eroding tick)
-  double sim_time_s = 0.0;
-  double batch_removed_m3 = 0.0; // bone the batch removed, on its last brick only (0 on the others)
-  std::array<volume::Voxel, volume::kBrickVoxels> voxels;
 };
 
 // A command decoded at the edge, for the tick.
@@ -197,6 +190,11 @@ class ServoLoop {
   // Tests: runs ticks on the calling thread with the virtual clock.
   void RunInline(uint64_t ticks);
 
+  // The bone collider's mesher (bone_mesher.h): runs while the servo does
+  // (Start starts it; tests driving RunInline start it here).
+  void StartBoneMesher();
+  BoneMesherStats mesher_stats() const { return mesher_.stats(); }
+
   // Non-RT: full histograms, read after the loop stopped.
   const LatencyHistogram& period_error_histogram() const { return period_error_; }
   const LatencyHistogram& compute_histogram() const { return compute_; }
@@ -222,6 +220,8 @@ class ServoLoop {
   pid_t starter_tid_ = 0;  // the thread that called Start: it keeps its priority
   int64_t spin_ns_ = 100000;  // 100 µs: see set_spin_us  // scheduling_ is set; the loop runs
   SchedulingReport scheduling_;
+  BoneMesherThread mesher_;
+  bool mesher_running_ = false;
 
   SpscQueue<CommandMessage, 64> commands_;
   SpscQueue<CommandResult, 64> results_;

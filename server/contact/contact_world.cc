@@ -104,7 +104,13 @@ class Solver final : public btSequentialImpulseConstraintSolver {
   }
 };
 
-struct MeshEntry {
+// A wire capsule of the tool (driller capsules keep user index 0): meshes
+// that stop only the driller let it through.
+constexpr int kWirePart = 1;
+
+}  // namespace
+
+struct MeshGeometry {
   std::string name;
   std::vector<float> vertices_bt;  // xyz per vertex, Bullet units, mesh frame
   std::vector<int> indices;
@@ -112,9 +118,21 @@ struct MeshEntry {
   std::unique_ptr<btBvhTriangleMeshShape> shape;
   std::vector<TriangleEdgeInfo> edge_info;  // per Bullet triangle index
   double max_core_depth = 0;                // Bullet units
-  std::unique_ptr<btCollisionObject> object;
   MeshInfo info;
   Vec3 local_lo_m = Vec3::Zero(), local_hi_m = Vec3::Zero();
+};
+
+void MeshGeometryDeleter::operator()(MeshGeometry* g) const { delete g; }
+
+const MeshInfo& GeometryInfo(const MeshGeometry& geometry) { return geometry.info; }
+
+namespace {
+
+struct MeshEntry {
+  std::string name;
+  MeshGeometryPtr geo;
+  MeshStops stops = MeshStops::kWholeTool;
+  std::unique_ptr<btCollisionObject> object;
   Pose X_W;         // where the mesh is now
   Pose X_W_target;  // where SetMeshPose asked it to be
   Vec3 world_lo_m = Vec3::Zero(), world_hi_m = Vec3::Zero();  // box at X_W
@@ -127,7 +145,7 @@ struct MeshEntry {
   void SetPose(const Pose& X, double s) {
     X_W = X;
     object->setWorldTransform(ToBt(X, s));
-    WorldBox(X_W, local_lo_m, local_hi_m, &world_lo_m, &world_hi_m);
+    WorldBox(X_W, geo->local_lo_m, geo->local_hi_m, &world_lo_m, &world_hi_m);
   }
 };
 
@@ -159,6 +177,10 @@ class CapsuleMeshAlgorithm final : public btActivatingCollisionAlgorithm {
     const auto* capsule = static_cast<const btCapsuleShape*>(capsule_w->getCollisionShape());
     const auto* mesh = static_cast<const btBvhTriangleMeshShape*>(mesh_w->getCollisionShape());
     const auto* entry = static_cast<const MeshEntry*>(mesh_w->getCollisionObject()->getUserPointer());
+    if (entry->stops == MeshStops::kDrillerOnly && capsule->getUserIndex() == kWirePart) {
+      manifold_->clearManifold();  // the wire passes through
+      return;
+    }
     const btTransform& X_W_mesh = mesh_w->getWorldTransform();
     const btTransform X_mesh_capsule = X_W_mesh.inverse() * capsule_w->getWorldTransform();
     btVector3 half(0, 0, 0);
@@ -172,8 +194,8 @@ class CapsuleMeshAlgorithm final : public btActivatingCollisionAlgorithm {
     // The core may lie this far under a face before the face counts as the
     // far side of the solid: the radius, but never more than 2 mm (a fat
     // driller must not take a bone's underside for its top).
-    q.max_depth = std::min(q.radius, entry->max_core_depth);
-    q.edges = entry->edge_info.data();
+    q.max_depth = std::min(q.radius, entry->geo->max_core_depth);
+    q.edges = entry->geo->edge_info.data();
     q.X_W_mesh = &X_W_mesh;
     q.tool = capsule_w->getCollisionObject();
     q.mesh = mesh_w->getCollisionObject();
@@ -279,6 +301,42 @@ class CapsuleMeshAlgorithm final : public btActivatingCollisionAlgorithm {
 
 }  // namespace
 
+MeshGeometryPtr BuildMeshGeometry(const ContactModel& model, const TriangleMeshView& mesh, const std::string& name) {
+  const double s = model.bullet_units_per_m;
+  PreparedMesh prep = PrepareMesh(mesh, name, model.sharp_edge_angle_rad);
+  if (prep.info.triangles > kMaxTriangles)
+    ThrowMeshError(name, std::to_string(prep.info.triangles) + " triangles: at most " + std::to_string(kMaxTriangles));
+  MeshGeometryPtr g(new MeshGeometry);
+  g->name = name;
+  g->info = prep.info;
+  g->local_lo_m = prep.lo_m;
+  g->local_hi_m = prep.hi_m;
+  g->vertices_bt.resize(3 * prep.vertices_m.size());
+  for (size_t i = 0; i < prep.vertices_m.size(); ++i)
+    for (int k = 0; k < 3; ++k) g->vertices_bt[3 * i + size_t(k)] = float(prep.vertices_m[i][k] * s);
+  g->indices.assign(prep.indices.begin(), prep.indices.end());
+  g->edge_info = std::move(prep.edges);
+  g->max_core_depth = 2e-3 * s;
+
+  btIndexedMesh part;
+  part.m_numTriangles = int(prep.info.triangles);
+  part.m_triangleIndexBase = reinterpret_cast<const unsigned char*>(g->indices.data());
+  part.m_triangleIndexStride = 3 * sizeof(int);
+  part.m_numVertices = int(prep.vertices_m.size());
+  part.m_vertexBase = reinterpret_cast<const unsigned char*>(g->vertices_bt.data());
+  part.m_vertexStride = 3 * sizeof(float);
+  part.m_vertexType = PHY_FLOAT;
+  g->array = std::make_unique<btTriangleIndexVertexArray>();
+  g->array->addIndexedMesh(part, PHY_INTEGER);
+  g->shape = std::make_unique<btBvhTriangleMeshShape>(g->array.get(), /*useQuantizedAabbCompression=*/true);
+  // The margin only pads the mesh's bounding box (the capsule narrow phase
+  // does not use it): the compound algorithm drops a child's pair when
+  // their boxes stop overlapping, and a flat mesh's box has zero thickness,
+  // so a tool resting on it would flicker in and out of contact.
+  g->shape->setMargin(btScalar(model.contact_breaking_m * s));
+  return g;
+}
+
 struct ContactWorld::Impl {
   ContactModel model;
   double s = 1000.0;  // Bullet units per metre
@@ -357,12 +415,13 @@ struct ContactWorld::Impl {
     // Chains of capsules along z whose core segments abut: their union is
     // one smooth capsule from z_lo to z_hi (caps included), its pieces short
     // enough for tight bounding boxes.
-    auto add_chain = [&](double z_lo, double z_hi, double radius, double piece_max) {
+    auto add_chain = [&](double z_lo, double z_hi, double radius, double piece_max, int part) {
       const double core_lo = z_lo + radius, core_hi = z_hi - radius;
       const int n = std::max(1, int(std::ceil((core_hi - core_lo) / piece_max)));
       const double piece = (core_hi - core_lo) / n;
       for (int i = 0; i < n; ++i) {
         auto capsule = std::make_unique<btCapsuleShapeZ>(btScalar(radius * s), btScalar(piece * s));
+        capsule->setUserIndex(part);
         const double zc = core_lo + (i + 0.5) * piece;
         tool_shape->addChildShape(btTransform(btQuaternion::getIdentity(), btVector3(0, 0, btScalar(zc * s))),
                                   capsule.get());
@@ -371,12 +430,12 @@ struct ContactWorld::Impl {
     };
     // The driller: its rounded nose ends at the chuck.
     add_chain(model.chuck_z_m - model.driller_length_m, model.chuck_z_m, model.driller_radius_m,
-              model.driller_segment_max_m);
+              model.driller_segment_max_m, 0);
     // The wire, from the chuck to tip_exclusion_m short of its tip.
     const double radius = 0.5 * wire_diameter;
     const double collide_len = wire_length - model.tip_exclusion_m;
     const bool has_wire = wire_length > 0.0 && collide_len > 2.0 * radius;
-    if (has_wire) add_chain(model.chuck_z_m, model.chuck_z_m + collide_len, radius, model.wire_segment_max_m);
+    if (has_wire) add_chain(model.chuck_z_m, model.chuck_z_m + collide_len, radius, model.wire_segment_max_m, kWirePart);
     wire_length_m = wire_length;
     wire_diameter_m = wire_length > 0.0 ? wire_diameter : 0.0;
 
@@ -412,50 +471,24 @@ struct ContactWorld::Impl {
     WarmUp();
   }
 
-  std::unique_ptr<MeshEntry> BuildMesh(const TriangleMeshView& mesh, const Pose& X_W, const std::string& name) const {
-    PreparedMesh prep = PrepareMesh(mesh, name, model.sharp_edge_angle_rad);
-    if (prep.info.triangles > kMaxTriangles)
-      ThrowMeshError(name, std::to_string(prep.info.triangles) + " triangles: at most " + std::to_string(kMaxTriangles));
+  std::unique_ptr<MeshEntry> BuildMesh(MeshGeometryPtr geo, const Pose& X_W, const std::string& name,
+                                       MeshStops stops) const {
     if (!AllFinite(X_W) || !(X_W.q.norm() > 0.5)) ThrowMeshError(name, "pose is not finite");
     auto e = std::make_unique<MeshEntry>();
     e->name = name;
-    e->info = prep.info;
+    e->stops = stops;
+    e->geo = std::move(geo);
     e->X_W = {X_W.p_m, X_W.q.normalized()};
     e->X_W_target = e->X_W;
-    e->local_lo_m = prep.lo_m;
-    e->local_hi_m = prep.hi_m;
-    WorldBox(e->X_W, e->local_lo_m, e->local_hi_m, &e->world_lo_m, &e->world_hi_m);
+    WorldBox(e->X_W, e->geo->local_lo_m, e->geo->local_hi_m, &e->world_lo_m, &e->world_hi_m);
     if ((e->world_lo_m.array() < -kWorkspaceHalf_m).any() || (e->world_hi_m.array() > kWorkspaceHalf_m).any()) {
       std::ostringstream msg;
       msg << "bounding box [" << e->world_lo_m.transpose() << "] .. [" << e->world_hi_m.transpose()
           << "] m: must lie within +-" << kWorkspaceHalf_m << " m of the world origin";
       ThrowMeshError(name, msg.str());
     }
-    e->vertices_bt.resize(3 * prep.vertices_m.size());
-    for (size_t i = 0; i < prep.vertices_m.size(); ++i)
-      for (int k = 0; k < 3; ++k) e->vertices_bt[3 * i + size_t(k)] = float(prep.vertices_m[i][k] * s);
-    e->indices.assign(prep.indices.begin(), prep.indices.end());
-    e->edge_info = std::move(prep.edges);
-    e->max_core_depth = 2e-3 * s;
-
-    btIndexedMesh part;
-    part.m_numTriangles = int(prep.info.triangles);
-    part.m_triangleIndexBase = reinterpret_cast<const unsigned char*>(e->indices.data());
-    part.m_triangleIndexStride = 3 * sizeof(int);
-    part.m_numVertices = int(prep.vertices_m.size());
-    part.m_vertexBase = reinterpret_cast<const unsigned char*>(e->vertices_bt.data());
-    part.m_vertexStride = 3 * sizeof(float);
-    part.m_vertexType = PHY_FLOAT;
-    e->array = std::make_unique<btTriangleIndexVertexArray>();
-    e->array->addIndexedMesh(part, PHY_INTEGER);
-    e->shape = std::make_unique<btBvhTriangleMeshShape>(e->array.get(), /*useQuantizedAabbCompression=*/true);
-    // The margin only pads the mesh's bounding box (the capsule narrow phase
-    // does not use it): the compound algorithm drops a child's pair when
-    // their boxes stop overlapping, and a flat mesh's box has zero thickness,
-    // so a tool resting on it would flicker in and out of contact.
-    e->shape->setMargin(btScalar(model.contact_breaking_m * s));
     e->object = std::make_unique<btCollisionObject>();
-    e->object->setCollisionShape(e->shape.get());
+    e->object->setCollisionShape(e->geo->shape.get());
     e->object->setWorldTransform(ToBt(e->X_W, s));
     e->object->setFriction(1);  // multiplied with the tool's: the tool's friction is the pair's
     e->object->setRestitution(0);
@@ -560,7 +593,7 @@ struct ContactWorld::Impl {
       e->swept_hi_m = e->world_hi_m;
       if (!SamePose(e->X_W, e->X_W_target)) {
         Vec3 t_lo, t_hi;
-        WorldBox(e->X_W_target, e->local_lo_m, e->local_hi_m, &t_lo, &t_hi);
+        WorldBox(e->X_W_target, e->geo->local_lo_m, e->geo->local_hi_m, &t_lo, &t_hi);
         if (!BoxesOverlap(tool_lo, tool_hi, e->world_lo_m.cwiseMin(t_lo), e->world_hi_m.cwiseMax(t_hi))) {
           e->SetPose(e->X_W_target, s);
         } else {
@@ -571,7 +604,7 @@ struct ContactWorld::Impl {
           e->moving = true;
           travel_m = std::max(travel_m, std::min(t_m, allowed_m));
           Vec3 e_lo, e_hi;
-          WorldBox(e->X_W_end, e->local_lo_m, e->local_hi_m, &e_lo, &e_hi);
+          WorldBox(e->X_W_end, e->geo->local_lo_m, e->geo->local_hi_m, &e_lo, &e_hi);
           e->swept_lo_m = e->world_lo_m.cwiseMin(e_lo);
           e->swept_hi_m = e->world_hi_m.cwiseMax(e_hi);
         }
@@ -753,8 +786,8 @@ ContactWorld::ContactWorld(const ContactModel& model, double wire_length_m, doub
 
 ContactWorld::~ContactWorld() = default;
 
-int ContactWorld::AddMesh(const TriangleMeshView& mesh, const Pose& X_W_mesh, const std::string& name) {
-  auto e = impl_->BuildMesh(mesh, X_W_mesh, name);
+int ContactWorld::AddMesh(const TriangleMeshView& mesh, const Pose& X_W_mesh, const std::string& name, MeshStops stops) {
+  auto e = impl_->BuildMesh(BuildMeshGeometry(impl_->model, mesh, name), X_W_mesh, name, stops);
   impl_->AddToWorld(e.get());
   impl_->meshes.push_back(std::move(e));
   impl_->Reserve();
@@ -766,13 +799,29 @@ void ContactWorld::ReplaceMesh(int id, const TriangleMeshView& mesh) {
   if (id < 0 || id >= int(impl_->meshes.size()))
     throw std::out_of_range("ContactWorld::ReplaceMesh: id = " + std::to_string(id) + ": no such mesh");
   auto& slot = impl_->meshes[size_t(id)];
-  auto e = impl_->BuildMesh(mesh, slot->X_W, slot->name);
+  auto e = impl_->BuildMesh(BuildMeshGeometry(impl_->model, mesh, slot->name), slot->X_W, slot->name, slot->stops);
   e->X_W_target = slot->X_W_target;
   impl_->world->removeCollisionObject(slot->object.get());
   slot = std::move(e);
   impl_->AddToWorld(slot.get());
   impl_->Reserve();
   impl_->WarmUp();
+}
+
+MeshGeometryPtr ContactWorld::SwapMeshGeometry(int id, MeshGeometryPtr next) {
+  if (!next || id < 0 || id >= int(impl_->meshes.size())) return next;
+  MeshEntry& e = *impl_->meshes[size_t(id)];
+  std::swap(e.geo, next);
+  e.object->setCollisionShape(e.geo->shape.get());
+  WorldBox(e.X_W, e.geo->local_lo_m, e.geo->local_hi_m, &e.world_lo_m, &e.world_hi_m);
+  // Points found on the old triangles (their indices and edge flags are
+  // the old mesh's) go; the next substep finds the new ones.
+  Dispatcher& d = *impl_->dispatcher;
+  for (int i = 0; i < d.getNumManifolds(); ++i) {
+    btPersistentManifold* m = d.getManifoldByIndexInternal(i);
+    if (m->getBody0() == e.object.get() || m->getBody1() == e.object.get()) m->clearManifold();
+  }
+  return next;
 }
 
 void ContactWorld::SetMeshPose(int id, const Pose& X_W_mesh) {
@@ -793,7 +842,7 @@ void ContactWorld::Reset(const Pose& X_W_device) {
 const MeshInfo& ContactWorld::mesh_info(int id) const {
   if (id < 0 || id >= int(impl_->meshes.size()))
     throw std::out_of_range("ContactWorld::mesh_info: id = " + std::to_string(id) + ": no such mesh");
-  return impl_->meshes[size_t(id)]->info;
+  return impl_->meshes[size_t(id)]->geo->info;
 }
 
 ContactOutput ContactWorld::Step(const Pose& X_W_device, const Twist& V_W_device, double dt_s) {

@@ -82,6 +82,25 @@ struct ContactOutput {
 
 enum class BodyMode { kCarried, kCoupled };
 
+// Which parts of the tool a mesh stops. The wire goes through the skin (a
+// K-wire is placed percutaneously), the driller does not (DESIGN section 4).
+enum class MeshStops { kWholeTool, kDrillerOnly };
+
+// A mesh's triangles ready for the contact world (welded, oriented, BVH
+// built), made by BuildMeshGeometry on any thread and installed on the servo
+// thread by ContactWorld::SwapMeshGeometry. Opaque; free it off the servo
+// thread (its arrays are large).
+struct MeshGeometry;
+struct MeshGeometryDeleter {
+  void operator()(MeshGeometry* g) const;
+};
+using MeshGeometryPtr = std::unique_ptr<MeshGeometry, MeshGeometryDeleter>;
+
+// Non-RT, any thread (reads only `model`). Throws like ContactWorld::AddMesh.
+MeshGeometryPtr BuildMeshGeometry(const ContactModel& model, const TriangleMeshView& mesh, const std::string& name);
+// What PrepareMesh made of it.
+const MeshInfo& GeometryInfo(const MeshGeometry& geometry);
+
 struct ContactState {
   BodyMode mode = BodyMode::kCarried;
   Pose X_W_body;
@@ -109,14 +128,26 @@ class ContactWorld {
   // multiple of 3 or zero, an index out of range (position and value),
   // non-finite vertices, no triangle with area left, or a mesh beyond ±5 m of
   // the world origin.
-  int AddMesh(const TriangleMeshView& mesh, const Pose& X_W_mesh, const std::string& name = "mesh");
-  int AddMesh(const ContactMesh& mesh, const Pose& X_W_mesh, const std::string& name = "mesh") {
-    return AddMesh(ViewOf(mesh), X_W_mesh, name);
+  // `stops`: which tool parts it stops (the rest passes through).
+  int AddMesh(const TriangleMeshView& mesh, const Pose& X_W_mesh, const std::string& name = "mesh",
+              MeshStops stops = MeshStops::kWholeTool);
+  int AddMesh(const ContactMesh& mesh, const Pose& X_W_mesh, const std::string& name = "mesh",
+              MeshStops stops = MeshStops::kWholeTool) {
+    return AddMesh(ViewOf(mesh), X_W_mesh, name, stops);
   }
   // Non-RT. Swaps a mesh's triangles (e.g. after local re-meshing of an
   // eroded region), keeping its id and pose. Throws like AddMesh, or
   // std::out_of_range for an unknown id.
   void ReplaceMesh(int id, const TriangleMeshView& mesh);
+
+  // RT. Installs `next` as mesh `id`'s triangles, keeping its id, pose and
+  // what it stops, and forgets its contact points; returns the geometry it
+  // replaced, for the caller to free off the servo thread. O(contact
+  // manifolds), allocates nothing: the (tool, mesh) pairs and their
+  // algorithms stay, only the shape under the mesh's collision object
+  // changes. An unknown id or a null `next` changes nothing and returns
+  // `next`.
+  MeshGeometryPtr SwapMeshGeometry(int id, MeshGeometryPtr next);
 
   // RT. Moves a mesh (the tracked hand moved). An unknown id is ignored.
   void SetMeshPose(int id, const Pose& X_W_mesh);

@@ -8,6 +8,7 @@
 #include "common/volume/phantom.h"
 #include "common/volume/volume_io.h"
 #include "server/physics/feed_model.h"
+#include "server/sim/bone_collider.h"
 
 namespace kwsim::sim {
 namespace {
@@ -122,14 +123,17 @@ std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario) {
 
 std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario, volume::Volume vol) {
   scenario.ValidateOrThrow();
-  auto model = std::unique_ptr<SimModel>(new SimModel{scenario, std::move(vol), {}, {}, {}, 1e-3, 0.999});
+  auto model = std::unique_ptr<SimModel>(new SimModel{scenario, std::move(vol), {}, {}, {}, {}, 1e-3, 0.999});
   model->X_HV = scenario.X_W_hand.Inverse() * model->pristine.X_WV();
   model->ramp_alpha = physics::RampAlpha(scenario.fixtures.gain_ramp_time_constant_s, model->dt_s);
   // Collision surfaces of the bones for the Free state (coarse: a 1 mm
   // lattice is ample for a shaft and driller that are millimetres wide).
-  const int stride = std::max(1, static_cast<int>(std::lround(1.0e-3 / model->pristine.voxel_size_m())));
-  auto mesh = volume::ExtractSurface(model->pristine, kBoneMask, std::min(stride, 16));
+  const int stride = BoneColliderStrides(model->pristine.voxel_size_m()).coarse;
+  auto mesh = volume::ExtractSurface(model->pristine, kBoneMask, stride);
   if (mesh.triangle_count() > 0) model->bone_meshes.push_back({std::move(mesh.vertices_m), std::move(mesh.indices)});
+  auto skin = volume::ExtractSurface(model->pristine, volume::kAnyTissueMask, stride);
+  model->skin_mesh = skin.triangle_count() > 0 ? contact::ContactMesh{std::move(skin.vertices_m), std::move(skin.indices)}
+                                              : FarSpeckMesh();
   return model;
 }
 
@@ -137,8 +141,12 @@ SimState::SimState(const SimModel& model) : volume(model.pristine), watchdog(mod
   const WireSpec* w = model.scenario.FindWire(model.scenario.initial_wire_id);
   const double L = w ? MountedFreeLength(*w) : 0.0;
   contact = std::make_unique<contact::ContactWorld>(model.contact, L, w ? w->diameter_m : 1e-3);
-  for (size_t i = 0; i < model.bone_meshes.size(); ++i)
-    contact->AddMesh(model.bone_meshes[i], volume.X_WV(), "bone_" + std::to_string(i));
+  for (size_t i = 0; i < model.bone_meshes.size(); ++i) {
+    const int id = contact->AddMesh(model.bone_meshes[i], volume.X_WV(), "bone_" + std::to_string(i));
+    if (i == 0) contact_bone_mesh = id;
+  }
+  contact_bores_mesh = contact->AddMesh(FarSpeckMesh(), volume.X_WV(), "bores");
+  contact_skin_mesh = contact->AddMesh(model.skin_mesh, volume.X_WV(), "skin", contact::MeshStops::kDrillerOnly);
   contact_wires_mesh = contact->AddMesh(DiscardedWiresMesh_V(model, *this), volume.X_WV(), "discarded_wires");
   contact_wire_length_m = L;
   contact_wire_id = w ? w->id : 0;
@@ -176,11 +184,7 @@ contact::ContactMesh DiscardedWiresMesh_V(const SimModel& m, const SimState& s) 
       mesh.indices.insert(mesh.indices.end(), {r0, r1, t1, r0, t1, t0, c_rear, r1, r0, c_tip, t0, t1});
     }
   }
-  if (mesh.indices.empty()) {
-    // A speck 4 m away: nothing the tool reaches.
-    mesh.vertices_m = {Vec3(4, 4, 4), Vec3(4.001, 4, 4), Vec3(4, 4.001, 4)};
-    mesh.indices = {0, 1, 2};
-  }
+  if (mesh.indices.empty()) mesh = FarSpeckMesh();
   return mesh;
 }
 
@@ -228,6 +232,11 @@ void ResetSimState(const SimModel& model, SimState* s) {
   s->counters = {};
   s->counters.wires_used = w ? 1 : 0;
   if (s->contact) {
+    if (s->bone_collider_drilled) {  // the pristine bone again
+      if (s->contact_bone_mesh >= 0) s->contact->ReplaceMesh(s->contact_bone_mesh, ViewOf(model.bone_meshes[0]));
+      s->contact->ReplaceMesh(s->contact_bores_mesh, ViewOf(FarSpeckMesh()));
+      s->bone_collider_drilled = false;
+    }
     if (s->contact_wires_mesh >= 0) {
       s->contact_wires_stale = true;
       RefreshContactTool(model, s);  // no wire left in the bone

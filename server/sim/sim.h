@@ -45,7 +45,10 @@ struct SimModel {
   volume::Volume pristine;      // the volume at load, for reset
   Pose X_HV;                    // volume frame in the hand frame
   contact::ContactModel contact;
-  std::vector<contact::ContactMesh> bone_meshes;  // in the volume frame V
+  std::vector<contact::ContactMesh> bone_meshes;  // in the volume frame V, coarse lattice (bone_collider.h)
+  // The outer surface of the hand (every non-air label), coarse lattice, in
+  // V: it stops the driller, the wire goes through (MeshStops::kDrillerOnly).
+  contact::ContactMesh skin_mesh;
   double dt_s = 1e-3;
   double ramp_alpha = 0.999;
 };
@@ -123,6 +126,13 @@ struct SimState {
   // #5 or #7 changed which wires are left.
   int contact_wires_mesh = -1;
   bool contact_wires_stale = false;
+  // The bone collider (bone_collider.h): the base and the bores meshes, and
+  // whether drilling changed them from the pristine ones (then a reset puts
+  // those back). The skin mesh stops only the driller.
+  int contact_bone_mesh = -1;
+  int contact_bores_mesh = -1;
+  int contact_skin_mesh = -1;
+  bool bone_collider_drilled = false;
   device::StalenessWatchdog watchdog;
   device::RecoveryRamp recovery;
   // The actuators' heat (continuous-force supervision): the device's, so a

@@ -30,9 +30,10 @@ namespace {
 
 std::atomic<long> g_allocations{0};
 std::atomic<bool> g_counting{false};
+thread_local bool t_counting = false;  // constant-initialised: no allocation to reach it
 
 inline void CountOne() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (t_counting || g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
 }
 
 void* RawAlloc(std::size_t size, std::size_t align) {
@@ -105,11 +106,21 @@ void* memalign(std::size_t align, std::size_t n) {
 
 namespace kwsim::test {
 
-AllocationCounter::AllocationCounter() {
+AllocationCounter::AllocationCounter(Scope scope) : scope_(scope) {
   g_allocations = 0;
-  g_counting = true;
+  if (scope_ == Scope::kEveryThread) {
+    g_counting = true;
+  } else {
+    t_counting = true;
+  }
 }
-AllocationCounter::~AllocationCounter() { g_counting = false; }
+AllocationCounter::~AllocationCounter() {
+  if (scope_ == Scope::kEveryThread) {
+    g_counting = false;
+  } else {
+    t_counting = false;
+  }
+}
 long AllocationCounter::Count() const { return g_allocations.load(); }
 bool AllocationCounter::CountsMalloc() { return KWSIM_COUNT_MALLOC != 0; }
 

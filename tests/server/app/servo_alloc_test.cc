@@ -39,12 +39,15 @@ TEST(ServoAlloc, TheServerTickAllocatesNothing) {
   sim::SimState state(*model);
   auto dev = sim::MakeScenarioDevice(*model);
   ServoLoop servo(*model, state, *dev, ClockMode::kVirtual, dev.get());
+  // The bone collider's mesher beside it, as in the server: its rebuilt
+  // meshes are swapped in between ticks, on this thread, and counted.
+  servo.StartBoneMesher();
   servo.RunInline(10);  // first touch of every buffer
   long allocations = 0;
   bool states[6] = {};
   for (int chunk = 0; chunk < 10000; ++chunk) {  // 100 s in 10-tick chunks
     {
-      kwsim::test::AllocationCounter counter;
+      kwsim::test::AllocationCounter counter(kwsim::test::AllocationCounter::Scope::kThisThread);
       servo.RunInline(10);
       allocations += counter.Count();
     }
@@ -53,7 +56,17 @@ TEST(ServoAlloc, TheServerTickAllocatesNothing) {
     if (state.contact_tool_stale) sim::RefreshContactTool(*model, &state);
     DrainQueues(servo);
   }
+  const BoneMesherStats mesher = servo.mesher_stats();
+  std::printf("[servo] default procedure, %llu ticks: %ld allocations on the servo thread; the mesher offered %llu "
+              "bone colliders (%llu with a new base), %zu fine chunks\n",
+              static_cast<unsigned long long>(servo.tool().Load().tick), allocations,
+              static_cast<unsigned long long>(mesher.rebuilds), static_cast<unsigned long long>(mesher.base_rebuilds),
+              mesher.fine_chunks);
   EXPECT_EQ(allocations, 0);
+  EXPECT_GT(mesher.rebuilds, 0u);
+  EXPECT_GT(mesher.base_rebuilds, 0u);
+  EXPECT_GT(mesher.fine_chunks, 0u);
+  EXPECT_TRUE(state.bone_collider_drilled);  // a swap was taken
   for (int i = 0; i < 6; ++i) EXPECT_TRUE(states[i]) << "state " << i << " never seen between chunks";
   EXPECT_GT(state.counters.removed_bone_m3, 0.0);
   EXPECT_EQ(state.counters.transitions, 11u);

@@ -105,9 +105,21 @@ TEST(ContactNoAlloc, StepAllocatesNothingFromTheFirstTick) {
     w.SetMeshPose(bump, Pose{Vec3(0.5, 0.5, 0.0), Quat::Identity()});
     Hold(w, elsewhere, 200);
   });
+  // A re-meshed plane built off the servo (here, before counting), swapped
+  // in while pressed on it: the tick that swaps and the ticks after
+  // allocate nothing, and the old geometry comes back to be freed later.
+  MeshGeometryPtr lowered = BuildMeshGeometry(model, ViewOf(MakePlane(-0.1, 0.3, -0.2, 0.2, 20)), "plane");
+  MeshGeometryPtr old;
+  run("swap geometry while pressed", [&] {
+    old = w.SwapMeshGeometry(plane, std::move(lowered));
+    Hold(w, elsewhere, 100);
+    lowered = w.SwapMeshGeometry(plane, std::move(old));  // and back
+    Hold(w, elsewhere, 100);
+  });
+  EXPECT_TRUE(lowered != nullptr);
   run("reset", [&] { w.Reset(far); Drive(w, far, above, 50, 1e-3, &outs); });
   for (const auto& o : outs) count(o);
-  EXPECT_GE(steps + 900, 1000);  // outs holds the driven ticks; holds add 900
+  EXPECT_GE(steps + 1100, 1200);  // outs holds the driven ticks; holds add 1100
   EXPECT_EQ(total, 0);
   // The run did touch: the press phases were in contact.
   EXPECT_TRUE(outs[250].in_contact);

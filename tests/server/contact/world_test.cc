@@ -418,6 +418,62 @@ TEST(ContactWorld, ReplaceMeshMovesTheSurface) {
   EXPECT_THROW(w.ReplaceMesh(7, ViewOf(lower)), std::out_of_range);
 }
 
+TEST(ContactWorld, SwappedGeometryMovesTheSurfaceAndTheOldOneComesBack) {
+  // The servo's path (SwapMeshGeometry, built elsewhere) does what
+  // ReplaceMesh does: the same 1 mm press gives 2 N on the plane, 1 N once a
+  // plane 0.5 mm lower is swapped in, 2 N again after swapping back.
+  const ContactModel m = Frictionless();
+  ContactWorld w(m, kL, kD);
+  const int id = w.AddMesh(MakePlane(-0.05, 0.05, -0.05, 0.05), Pose{});
+  const Pose X{Vec3(0, 0, Lc(m) - 1e-3), WireDown()};
+  w.Reset(Pose{Vec3(0, 0, Lc(m) + 0.005), WireDown()});
+  Drive(w, Pose{Vec3(0, 0, Lc(m) + 0.005), WireDown()}, X, 30);
+  EXPECT_NEAR(Hold(w, X, 100).coupling_wrench.force_N.z(), 2.0, 0.02);
+  ContactMesh lower = MakePlane(-0.05, 0.05, -0.05, 0.05, 4);
+  for (Vec3& v : lower.vertices_m) v.z() -= 0.5e-3;
+  MeshGeometryPtr g = BuildMeshGeometry(m, ViewOf(lower), "lower");
+  EXPECT_EQ(GeometryInfo(*g).triangles, 32u);
+  MeshGeometryPtr old = w.SwapMeshGeometry(id, std::move(g));
+  ASSERT_TRUE(old != nullptr);
+  EXPECT_EQ(GeometryInfo(*old).triangles, 2u);
+  EXPECT_EQ(w.mesh_info(id).triangles, 32u);
+  EXPECT_NEAR(Hold(w, X, 100).coupling_wrench.force_N.z(), 1.0, 0.01);
+  MeshGeometryPtr back = w.SwapMeshGeometry(id, std::move(old));
+  EXPECT_NEAR(Hold(w, X, 100).coupling_wrench.force_N.z(), 2.0, 0.02);
+  // An unknown id changes nothing and hands the geometry back.
+  MeshGeometryPtr refused = w.SwapMeshGeometry(7, std::move(back));
+  ASSERT_TRUE(refused != nullptr);
+  EXPECT_EQ(GeometryInfo(*refused).triangles, 32u);
+  EXPECT_THROW(BuildMeshGeometry(m, ViewOf(ContactMesh{{Vec3::Zero()}, {0, 0}}), "broken"), std::invalid_argument);
+}
+
+TEST(ContactWorld, ADrillerOnlyMeshLetsTheWireThroughAndStopsTheDriller) {
+  // The skin: the wire goes through it (percutaneous), the driller's nose,
+  // at the control point, is stopped by it: K δ = 2000 N/m × 1 mm = 2 N.
+  const ContactModel m = Frictionless();
+  ContactWorld w(m, kL, kD);
+  w.AddMesh(MakePlane(-0.05, 0.05, -0.05, 0.05), Pose{}, "skin", MeshStops::kDrillerOnly);
+  const Pose above{Vec3(0, 0, Lc(m) + 0.005), WireDown()};
+  const Pose wire_through{Vec3(0, 0, 0.01), WireDown()};  // 49 mm of shaft below the skin
+  w.Reset(above);
+  std::vector<ContactOutput> outs;
+  Drive(w, above, wire_through, 200, kDt, &outs);
+  int touching = 0;
+  for (const auto& o : outs) touching += o.in_contact || !IsZero(o.coupling_wrench) ? 1 : 0;
+  EXPECT_EQ(touching, 0);
+  const Pose pressed{Vec3(0, 0, -1e-3), WireDown()};
+  Drive(w, wire_through, pressed, 50);
+  const ContactOutput o = Hold(w, pressed, 100);
+  EXPECT_TRUE(o.in_contact);
+  EXPECT_NEAR(o.coupling_wrench.force_N.z(), m.k_trans_Npm * 1e-3, 0.02 * m.k_trans_Npm * 1e-3);
+  // The same plane stopping the whole tool stops the wire's shaft end first.
+  ContactWorld whole(m, kL, kD);
+  whole.AddMesh(MakePlane(-0.05, 0.05, -0.05, 0.05), Pose{}, "bone");
+  whole.Reset(above);
+  Drive(whole, above, wire_through, 200);
+  EXPECT_GT(Hold(whole, wire_through, 100).coupling_wrench.force_N.z(), 10.0);
+}
+
 TEST(ContactWorld, TwoMeshesFormAGroove) {
   // Two planes tilted ±30° about x meet in a groove along x (bottom at
   // z = 0); both start 5 mm beyond the chuck. The horizontal wire lies in the

@@ -4,3 +4,4 @@ kwsim_add_test(test_sim_procedure SOURCES procedure_test.cc LIBS kwsim_sim TIMEO
 kwsim_add_test(test_sim_alloc SOURCES sim_alloc_test.cc LIBS kwsim_sim kwsim_test_alloc)
 kwsim_add_test(test_sim_continuous_limit SOURCES continuous_limit_test.cc LIBS kwsim_sim TIMEOUT 300)
 kwsim_add_test(test_sim_passivity_random SOURCES passivity_random_test.cc LIBS kwsim_sim TIMEOUT 300)
+kwsim_add_test(test_sim_bone_collider SOURCES bone_collider_test.cc LIBS kwsim_sim TIMEOUT 120)
