@@ -373,7 +373,8 @@ TEST(SimStep, RandomSteepApproachesEnterOnTheSurfaceAndLeaveNoBoneInTheBore) {
     // How far the device tip is driven into the bone. (An entry left at the
     // pushed-in tip is caught by the entry check below: it lies at most
     // 0.9 mm deep, and the swept capsule also erodes up to 2 r behind an
-    // entry, so the bore check guards the erosion along the bore, not this.)
+    // entry, so the bore check guards the erosion along the bore and across
+    // it, not this.)
     const double push_in = (0.5 + 2.5 * u(rng)) * 1e-3;
     const double back = (30.0 * u(rng)) * M_PI / 180.0;
     const Vec3 side(std::cos(az), std::sin(az), 0);
@@ -400,17 +401,27 @@ TEST(SimStep, RandomSteepApproachesEnterOnTheSurfaceAndLeaveNoBoneInTheBore) {
       rig.d.Step(ReadingWithTip(rig.state.X_W_hand.Apply(b.entry_H_m) + a * dev, a, rig.L(), 1500));
     }
     ASSERT_GE(b.tip_depth_m, 1.5e-3) << "seed " << seed;
-    // The bore's axis from the plate's surface (z = 0, above a deep entry)
-    // to 0.2 mm behind the tip: no bone left.
+    // The bore from the plate's surface (z = 0, above a deep entry) to
+    // 0.2 mm behind the tip, on its axis and on a ring at 0.6 r round it
+    // (the voxel holding a ring point has its centre within 0.6 r + h √3/2
+    // of the axis, inside the wire's cylinder): no bone left. An erosion
+    // with a wrong radius leaves the ring; one that misses ticks, the axis.
     const double d_surface = std::min(0.0, -b.entry_H_m.z() / b.axis_H.z());
+    const double r = 0.5 * rig.model->scenario.FindWire(b.catalogue_id)->diameter_m;
+    ASSERT_GT(0.4 * r, 0.5 * std::sqrt(3.0) * 0.1e-3);
+    const Vec3 e1 = b.axis_H.unitOrthogonal(), e2 = b.axis_H.cross(e1);
     for (double d = d_surface + 0.05e-3; d < b.tip_depth_m - 0.2e-3; d += 0.05e-3) {
-      const Vec3 p = rig.state.X_W_hand.Apply(b.entry_H_m + b.axis_H * d);
-      ++checked;
-      if (volume::InMask(volume::kBoneMask, rig.state.volume.LabelAt(p))) ++uneroded;
+      for (int k = -1; k < 8; ++k) {
+        const double t = 2 * M_PI * k / 8;
+        const Vec3 off = k < 0 ? Vec3::Zero() : Vec3(0.6 * r * (std::cos(t) * e1 + std::sin(t) * e2));
+        const Vec3 p = rig.state.X_W_hand.Apply(b.entry_H_m + b.axis_H * d + off);
+        ++checked;
+        if (volume::InMask(volume::kBoneMask, rig.state.volume.LabelAt(p))) ++uneroded;
+      }
     }
   }
   std::printf("[sim] 12 steep approaches (50-75 deg, pushed 0.5-3 mm in, tilted back): deepest entry %.3f mm below "
-              "the surface, %d of %d points on the bores' axes still bone\n",
+              "the surface, %d of %d points on the bores' axes and 0.6 r rings still bone\n",
               deepest_entry_m * 1e3, uneroded, checked);
   EXPECT_LE(deepest_entry_m, 0.05e-3);
   EXPECT_EQ(uneroded, 0);
