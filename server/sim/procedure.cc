@@ -1,6 +1,10 @@
 #include "server/sim/procedure.h"
 
+#include <array>
 #include <chrono>
+#include <memory>
+
+#include "server/sim/bone_collider.h"
 
 namespace kwsim::sim {
 
@@ -51,6 +55,10 @@ ProcedureResult RunProcedure(const SimModel& model, SimState* state, const Proce
   SimInput in;
   const double t0 = state->time_s;
   r.states_visited.push_back(state->fsm);
+  std::unique_ptr<BoneColliderMesher> mesher;
+  if (options.follow_bores_every > 0 && state->contact && state->contact_bone_mesh >= 0)
+    mesher = std::make_unique<BoneColliderMesher>(state->volume, model.bone_meshes[0]);
+  std::array<volume::Voxel, volume::kBrickVoxels> brick;
   const auto wall0 = std::chrono::steady_clock::now();
   for (uint64_t k = 1; k <= ticks; ++k) {
     const double now = t0 + static_cast<double>(k) * model.dt_s;
@@ -66,6 +74,19 @@ ProcedureResult RunProcedure(const SimModel& model, SimState* state, const Proce
     SimStep(model, in, state, &out);
     dev->Write(out.wrench);
     if (state->contact_tool_stale) RefreshContactTool(model, state);  // between ticks, as the server does
+    if (mesher) {
+      for (int i = 0; i < out.edited_brick_count; ++i) {
+        state->volume.CopyBrick(out.edited_bricks[static_cast<size_t>(i)], brick);
+        mesher->SetBrick(out.edited_bricks[static_cast<size_t>(i)], brick);
+      }
+      if (mesher->dirty() && k % static_cast<uint64_t>(options.follow_bores_every) == 0) {
+        const BoneColliderUpdate u = mesher->Rebuild();
+        if (u.base_changed) state->contact->ReplaceMesh(state->contact_bone_mesh, contact::ViewOf(u.base));
+        state->contact->ReplaceMesh(state->contact_bores_mesh, contact::ViewOf(u.bores));
+        state->bone_collider_drilled = true;
+        ++r.collider_rebuilds;
+      }
+    }
     dev->SetWireLength(state->drill.wire_id > 0 ? state->drill.free_length_m : 0.0);
     for (int i = 0; i < out.event_count; ++i) {
       r.events.push_back(out.events[static_cast<size_t>(i)]);

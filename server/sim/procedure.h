@@ -38,11 +38,16 @@ struct ProcedureResult {
   double wall_time_s = 0.0;
   uint32_t xray_requests = 0;
   uint32_t reset_requests = 0;
+  uint32_t collider_rebuilds = 0;  // with ProcedureOptions::follow_bores_every
 };
 
 struct ProcedureOptions {
   double duration_s = 0.0;  // 0: the scenario's
   int trace_every = 10;     // ticks per trace row (0: no trace)
+  // Every this many ticks with edited bricks, rebuild the Free state's bone
+  // collider from the drilled volume between two ticks, as the server's
+  // mesher thread does (bone_collider.h); 0: the pristine collider stays.
+  int follow_bores_every = 0;
   // Called after every tick (e.g. progress, publishing); may be empty.
   std::function<void(const SimState&, const SimOutput&, const device::SimulatedDevice&)> on_tick;
 };

@@ -34,6 +34,9 @@ ProcedureRun RunDefault(const Scenario& scenario) {
   ProcedureRun run;
   ProcedureOptions opt;
   opt.trace_every = 10;
+  // The bone collider follows the bores as the server's mesher has it, so
+  // the energy and step checks below include its rebuilds.
+  opt.follow_bores_every = 250;
   opt.on_tick = [&](const SimState& st, const SimOutput& out, const device::SimulatedDevice&) {
     run.force.push_back(out.wrench.force_N);
     run.axis.push_back(out.wire_axis_W);
@@ -123,9 +126,11 @@ TEST(Procedure, VisitsAllSixStatesInThePapersOrder) {
   EXPECT_GE(exited, 1);
   EXPECT_GT(run.result.counters.removed_bone_m3, 0.0);
   EXPECT_GT(run.result.counters.max_depth_m, 8e-3);  // the 5th metacarpal shaft is ~8.5 mm across
-  std::printf("[procedure] %.0f s simulated in %.2f s wall: %.0fx real time; depth %.2f mm; peak |F| %.2f N\n",
+  EXPECT_GE(run.result.collider_rebuilds, 2u);
+  std::printf("[procedure] %.0f s simulated in %.2f s wall: %.0fx real time; depth %.2f mm; peak |F| %.2f N; bone "
+              "collider rebuilt %u times\n",
               run.result.sim_time_s, run.result.wall_time_s, run.result.sim_time_s / run.result.wall_time_s,
-              run.result.counters.max_depth_m * 1e3, run.result.counters.peak_force_N);
+              run.result.counters.max_depth_m * 1e3, run.result.counters.peak_force_N, run.result.collider_rebuilds);
 }
 
 // Into Free (#5, #11) the wrench is Eq 1's in the very tick of the
