@@ -13,10 +13,26 @@ BoneMesherThread::BoneMesherThread(const sim::SimModel& model, std::chrono::mill
 BoneMesherThread::~BoneMesherThread() { Stop(); }
 
 void BoneMesherThread::Start(const volume::Volume& volume) {
-  Stop();
-  stop_ = false;
   auto copy = std::make_unique<volume::Volume>(volume);
-  thread_ = std::thread([this, v = std::move(copy)]() mutable { Run(std::move(v)); });
+  {
+    std::lock_guard lock(mutex_);
+    pending_copy_ = std::move(copy);
+    pending_source_ = nullptr;
+    pending_generation_ = generation_.load() + 1;
+    generation_.store(pending_generation_, std::memory_order_release);
+  }
+  if (!thread_.joinable()) {
+    stop_ = false;
+    thread_ = std::thread([this] { Run(); });
+  }
+}
+
+void BoneMesherThread::Restart(const volume::Volume* source) {
+  std::lock_guard lock(mutex_);
+  pending_copy_.reset();
+  pending_source_ = source;
+  pending_generation_ = generation_.load() + 1;
+  generation_.store(pending_generation_, std::memory_order_release);
 }
 
 void BoneMesherThread::Stop() {
@@ -24,7 +40,7 @@ void BoneMesherThread::Stop() {
   stop_ = true;
   thread_.join();
   // What is left in the queues belongs to the attempt that ended.
-  BrickMessage b;
+  MesherBrick b;
   while (bricks_.TryPop(&b)) {
   }
   ColliderSwap sw;
@@ -33,6 +49,9 @@ void BoneMesherThread::Stop() {
     contact::MeshGeometryDeleter{}(sw.bores);
   }
   FreeReturned();
+  std::lock_guard lock(mutex_);
+  pending_copy_.reset();
+  pending_source_ = nullptr;
 }
 
 void BoneMesherThread::FreeReturned() {
@@ -51,32 +70,55 @@ BoneMesherStats BoneMesherThread::stats() const {
   return s;
 }
 
-void BoneMesherThread::Run(std::unique_ptr<volume::Volume> volume) {
-  if (model_.bone_meshes.empty()) return;  // no bone: nothing to follow
-  sim::BoneColliderMesher mesher(*volume, model_.bone_meshes[0]);
-  volume.reset();
+void BoneMesherThread::Run() {
+  std::unique_ptr<sim::BoneColliderMesher> mesher;
+  uint64_t generation = 0;
   auto last = std::chrono::steady_clock::now() - min_interval_;
   while (!stop_.load(std::memory_order_relaxed)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     FreeReturned();
-    BrickMessage b;
+    // Start over when asked (a RESET, a new attempt): the copy is made here,
+    // not while the servo waits.
+    {
+      std::unique_ptr<volume::Volume> copy;
+      const volume::Volume* source = nullptr;
+      uint64_t g = 0;
+      {
+        std::lock_guard lock(mutex_);
+        if (pending_copy_ || pending_source_) {
+          copy = std::move(pending_copy_);
+          source = pending_source_;
+          pending_source_ = nullptr;
+          g = pending_generation_;
+        }
+      }
+      if (copy || source) {
+        mesher.reset();
+        generation = g;
+        if (!model_.bone_meshes.empty())
+          mesher = std::make_unique<sim::BoneColliderMesher>(copy ? *copy : *source, model_.bone_meshes[0]);
+      }
+    }
+    MesherBrick b;
     while (bricks_.TryPop(&b)) {
+      if (b.generation != generation || !mesher) continue;  // the volume before a restart, or no bone
       try {
-        mesher.SetBrick(b.id, b.voxels);
+        mesher->SetBrick(b.brick.id, b.brick.voxels);
         bricks_applied_.fetch_add(1, std::memory_order_relaxed);
       } catch (const std::exception& e) {
-        std::fprintf(stderr, "kwsim-server: bone collider: brick %d: %s\n", b.id, e.what());
+        std::fprintf(stderr, "kwsim-server: bone collider: brick %d: %s\n", b.brick.id, e.what());
       }
     }
     // One swap in flight at a time, and the servo's returns drained first:
     // the returned queue (8) can then never be full when the servo gives
     // back the two geometries of a swap.
     const auto now = std::chrono::steady_clock::now();
-    if (!mesher.dirty() || now - last < min_interval_ || !swaps_.empty() || !returned_.empty()) continue;
+    if (!mesher || !mesher->dirty() || now - last < min_interval_ || !swaps_.empty() || !returned_.empty()) continue;
     last = now;
     try {
-      const sim::BoneColliderUpdate u = mesher.Rebuild();
+      const sim::BoneColliderUpdate u = mesher->Rebuild();
       ColliderSwap sw;
+      sw.generation = generation;
       contact::MeshGeometryPtr bores = contact::BuildMeshGeometry(model_.contact, contact::ViewOf(u.bores), "bores");
       contact::MeshGeometryPtr base;
       if (u.base_changed) base = contact::BuildMeshGeometry(model_.contact, contact::ViewOf(u.base), "bone_0");

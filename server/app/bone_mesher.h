@@ -18,6 +18,7 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <thread>
 
 #include "common/rt/spsc_queue.h"
@@ -31,6 +32,13 @@ namespace kwsim::server {
 struct ColliderSwap {
   contact::MeshGeometry* base = nullptr;
   contact::MeshGeometry* bores = nullptr;
+  uint64_t generation = 0;  // the volume it was built from (see Restart)
+};
+
+// An edited brick for the mesher, stamped with the volume it belongs to.
+struct MesherBrick {
+  uint64_t generation = 0;
+  BrickMessage brick;
 };
 
 struct BoneMesherStats {
@@ -50,14 +58,32 @@ class BoneMesherThread {
   BoneMesherThread(const BoneMesherThread&) = delete;
   BoneMesherThread& operator=(const BoneMesherThread&) = delete;
 
-  // Copies `volume` (as the servo's state has it now) and starts the thread.
+  // Copies `volume` (as the servo's state has it now) and starts the thread
+  // (or, running, makes it start over from that copy).
   void Start(const volume::Volume& volume);
+  // Without waiting (the servo is paused for a RESET): the thread starts
+  // over from `source`, which it copies itself; `source` must stay unchanged
+  // and alive (the model's pristine volume). Whatever was queued or built
+  // for the volume before is dropped.
+  void Restart(const volume::Volume* source);
   // Stops the thread; geometry still queued either way is freed.
   void Stop();
 
   // RT (servo thread).
-  SpscQueue<BrickMessage, 1024>& Bricks() { return bricks_; }
-  bool TakeSwap(ColliderSwap* out) noexcept { return swaps_.TryPop(out); }
+  void PushBrick(const BrickMessage& b) noexcept {
+    scratch_.generation = generation_.load(std::memory_order_acquire);
+    scratch_.brick = b;
+    bricks_.TryPush(scratch_);
+  }
+  // A swap built from the current volume; one built before a Restart is
+  // handed back (false).
+  bool TakeSwap(ColliderSwap* out) noexcept {
+    if (!swaps_.TryPop(out)) return false;
+    if (out->generation == generation_.load(std::memory_order_acquire)) return true;
+    GiveBack(out->base);
+    GiveBack(out->bores);
+    return false;
+  }
   void GiveBack(contact::MeshGeometry* g) noexcept {
     if (g) returned_.TryPush(g);  // room by construction: see Run
   }
@@ -66,14 +92,21 @@ class BoneMesherThread {
   BoneMesherStats stats() const;
 
  private:
-  void Run(std::unique_ptr<volume::Volume> volume);
+  void Run();
   void FreeReturned();
 
   const sim::SimModel& model_;
   std::chrono::milliseconds min_interval_;
   std::thread thread_;
   std::atomic<bool> stop_{false};
-  SpscQueue<BrickMessage, 1024> bricks_;
+  // What the thread starts over from next (one of the two), under mutex_.
+  std::mutex mutex_;
+  std::unique_ptr<volume::Volume> pending_copy_;
+  const volume::Volume* pending_source_ = nullptr;
+  uint64_t pending_generation_ = 0;
+  std::atomic<uint64_t> generation_{0};
+  MesherBrick scratch_;  // servo thread only
+  SpscQueue<MesherBrick, 1024> bricks_;
   SpscQueue<ColliderSwap, 2> swaps_;
   SpscQueue<contact::MeshGeometry*, 8> returned_;
   std::atomic<uint64_t> rebuilds_{0}, base_rebuilds_{0}, bricks_applied_{0};

@@ -310,6 +310,8 @@ int main(int argc, char** argv) {
           }
         }
         servo->Resume();
+        // The pristine collider for the next reset, built while the servo runs.
+        if (req.kind == server::ControlRequest::Kind::kReset) sim::PreparePristineCollider(*model, state.get());
       }
       have_req = comm->WaitControl(&req, std::chrono::milliseconds(0));
     }

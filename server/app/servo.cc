@@ -47,9 +47,10 @@ ServoLoop::ServoLoop(const sim::SimModel& model, sim::SimState& state, device::H
 ServoLoop::~ServoLoop() { Stop(); }
 
 void ServoLoop::OnStateReplaced() {
-  // The mesher's copy of the volume is the old attempt's: start it afresh
-  // (what it still had queued is dropped).
-  if (mesher_running_) mesher_.Start(state_.volume);
+  // The mesher's copy of the volume is the old attempt's: it starts over
+  // from the pristine volume the state was reset to, copying it itself (the
+  // servo is paused now), and drops what it had queued or built.
+  if (mesher_running_) mesher_.Restart(&model_.pristine);
   removed_reported_m3_ = state_.counters.removed_bone_m3;
   epoch_ns_ = MonoNs() - static_cast<int64_t>(state_.time_s * 1e9);
 }
@@ -296,7 +297,7 @@ void ServoLoop::Tick(double now_s) {
       b.batch_removed_m3 = last ? state_.counters.removed_bone_m3 - removed_reported_m3_ : 0.0;
       state_.volume.CopyBrick(b.id, b.voxels);
       if (bricks_.TryPush(b) && last) removed_reported_m3_ = state_.counters.removed_bone_m3;
-      if (mesher_running_) mesher_.Bricks().TryPush(b);
+      if (mesher_running_) mesher_.PushBrick(b);
     }
   }
   needs_maintenance_.store(state_.contact_tool_stale, std::memory_order_release);

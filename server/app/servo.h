@@ -181,9 +181,11 @@ class ServoLoop {
     tool_every_tick_ = every_tick_for_wrench;
   }
   static constexpr uint64_t kStatsWindowTicks = 1000;
-  // Non-RT, servo paused or stopped: the state was reset wholesale (its
-  // counters restarted), so per-batch removal restarts from it.
-  // Its clock restarted too: the servo clock follows it (real time as well).
+  // Non-RT, servo paused or stopped: the state was reset wholesale
+  // (ResetSimState: its counters restarted, its volume is the model's
+  // pristine one), so per-batch removal restarts from it and the bone
+  // collider's mesher starts over. Its clock restarted too: the servo clock
+  // follows it (real time as well).
   void OnStateReplaced();
   // Real-time clock: sleep to this long before each deadline, then spin.
   void set_spin_us(double us) { spin_ns_ = static_cast<int64_t>(us * 1e3); }

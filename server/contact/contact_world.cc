@@ -78,6 +78,9 @@ class Dispatcher final : public btCollisionDispatcher {
   explicit Dispatcher(btCollisionConfiguration* config) : btCollisionDispatcher(config) {}
   void Reserve(int manifolds) { m_manifoldsPtr.reserve(manifolds); }
   void set_breaking_threshold(btScalar t) { breaking_ = t; }
+  // While the contact world warms up its pairs (WarmUp): the algorithms are
+  // created and their arrays sized, the triangles are not looked at.
+  bool warming_up = false;
   btPersistentManifold* getNewManifold(const btCollisionObject* b0, const btCollisionObject* b1) override {
     btPersistentManifold* m = btCollisionDispatcher::getNewManifold(b0, b1);
     m->setContactBreakingThreshold(breaking_);
@@ -177,6 +180,7 @@ class CapsuleMeshAlgorithm final : public btActivatingCollisionAlgorithm {
     const auto* capsule = static_cast<const btCapsuleShape*>(capsule_w->getCollisionShape());
     const auto* mesh = static_cast<const btBvhTriangleMeshShape*>(mesh_w->getCollisionShape());
     const auto* entry = static_cast<const MeshEntry*>(mesh_w->getCollisionObject()->getUserPointer());
+    if (static_cast<const Dispatcher*>(m_dispatcher)->warming_up) return;
     if (entry->stops == MeshStops::kDrillerOnly && capsule->getUserIndex() == kWirePart) {
       manifold_->clearManifold();  // the wire passes through
       return;
@@ -518,9 +522,13 @@ struct ContactWorld::Impl {
   // box and once clear of it, so that the broadphase pairs, the compound
   // algorithms and their scratch arrays exist before the first Step (they
   // allocate on first use). Leaves no contact behind.
-  void WarmUp() {
+  // `only` >= 0: just that mesh's pairs are new (ReplaceMesh).
+  void WarmUp(int only = -1) {
+    dispatcher->warming_up = true;
     const btTransform saved = body->getWorldTransform();
-    for (auto& e : meshes) {
+    for (size_t i = 0; i < meshes.size(); ++i) {
+      if (only >= 0 && size_t(only) != i) continue;
+      auto& e = meshes[i];
       const Vec3 centre = 0.5 * (e->world_lo_m + e->world_hi_m);
       body->setWorldTransform(btTransform(ToBt(st.X_W_body.q), ToBt(centre, s)));
       world->performDiscreteCollisionDetection();
@@ -530,6 +538,7 @@ struct ContactWorld::Impl {
     // A few passes: the broadphase moves sleeping proxies to its static tree
     // over its first frames.
     for (int i = 0; i < 4; ++i) world->performDiscreteCollisionDetection();
+    dispatcher->warming_up = false;
     ClearManifolds();
   }
 
@@ -805,7 +814,7 @@ void ContactWorld::ReplaceMesh(int id, const TriangleMeshView& mesh) {
   slot = std::move(e);
   impl_->AddToWorld(slot.get());
   impl_->Reserve();
-  impl_->WarmUp();
+  impl_->WarmUp(id);  // the other meshes' pairs with the tool are still there
 }
 
 MeshGeometryPtr ContactWorld::SwapMeshGeometry(int id, MeshGeometryPtr next) {

@@ -131,7 +131,12 @@ std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario, volume::Volume 
   const int stride = BoneColliderStrides(model->pristine.voxel_size_m()).coarse;
   auto mesh = volume::ExtractSurface(model->pristine, kBoneMask, stride);
   if (mesh.triangle_count() > 0) model->bone_meshes.push_back({std::move(mesh.vertices_m), std::move(mesh.indices)});
-  auto skin = volume::ExtractSurface(model->pristine, volume::kAnyTissueMask, stride);
+  // The skin only has to stop the driller (millimetres wide, round-nosed): a
+  // 2 mm lattice, a quarter of the triangles of the bone's 1 mm one, which
+  // keeps the contact world's warm-up after a wire change short.
+  const int skin_stride =
+      std::clamp(static_cast<int>(std::lround(2.0e-3 / model->pristine.voxel_size_m())), 1, 16);
+  auto skin = volume::ExtractSurface(model->pristine, volume::kAnyTissueMask, skin_stride);
   model->skin_mesh = skin.triangle_count() > 0 ? contact::ContactMesh{std::move(skin.vertices_m), std::move(skin.indices)}
                                               : FarSpeckMesh();
   return model;
@@ -147,6 +152,7 @@ SimState::SimState(const SimModel& model) : volume(model.pristine), watchdog(mod
   }
   contact_bores_mesh = contact->AddMesh(FarSpeckMesh(), volume.X_WV(), "bores");
   contact_skin_mesh = contact->AddMesh(model.skin_mesh, volume.X_WV(), "skin", contact::MeshStops::kDrillerOnly);
+  PreparePristineCollider(model, this);
   contact_wires_mesh = contact->AddMesh(DiscardedWiresMesh_V(model, *this), volume.X_WV(), "discarded_wires");
   contact_wire_length_m = L;
   contact_wire_id = w ? w->id : 0;
@@ -188,10 +194,20 @@ contact::ContactMesh DiscardedWiresMesh_V(const SimModel& m, const SimState& s) 
   return mesh;
 }
 
+void PreparePristineCollider(const SimModel& model, SimState* s) {
+  if (!s->contact) return;
+  if (!s->pristine_bone_geometry && !model.bone_meshes.empty())
+    s->pristine_bone_geometry = contact::BuildMeshGeometry(model.contact, ViewOf(model.bone_meshes[0]), "bone_0");
+  if (!s->pristine_bores_geometry)
+    s->pristine_bores_geometry = contact::BuildMeshGeometry(model.contact, ViewOf(FarSpeckMesh()), "bores");
+}
+
 void RefreshContactTool(const SimModel& model, SimState* s) {
   if (!s->contact) return;
   if (s->contact_wires_stale && s->contact_wires_mesh >= 0) {
-    s->contact->ReplaceMesh(s->contact_wires_mesh, ViewOf(DiscardedWiresMesh_V(model, *s)));
+    const contact::ContactMesh wires = DiscardedWiresMesh_V(model, *s);
+    s->contact->ReplaceMesh(s->contact_wires_mesh, ViewOf(wires));
+    s->contact_wires_shown = wires.indices.size() > 3;  // more than the far speck
     s->contact->SetMeshPose(s->contact_wires_mesh, s->volume.X_WV());
     s->contact_wires_stale = false;
   }
@@ -232,12 +248,16 @@ void ResetSimState(const SimModel& model, SimState* s) {
   s->counters = {};
   s->counters.wires_used = w ? 1 : 0;
   if (s->contact) {
-    if (s->bone_collider_drilled) {  // the pristine bone again
-      if (s->contact_bone_mesh >= 0) s->contact->ReplaceMesh(s->contact_bone_mesh, ViewOf(model.bone_meshes[0]));
-      s->contact->ReplaceMesh(s->contact_bores_mesh, ViewOf(FarSpeckMesh()));
+    if (s->bone_collider_drilled) {  // the pristine bone again: swapped in when built ahead
+      PreparePristineCollider(model, s);
+      if (s->contact_bone_mesh >= 0)
+        s->contact->SwapMeshGeometry(s->contact_bone_mesh, std::move(s->pristine_bone_geometry));
+      s->contact->SwapMeshGeometry(s->contact_bores_mesh, std::move(s->pristine_bores_geometry));
+      s->pristine_bone_geometry.reset();
+      s->pristine_bores_geometry.reset();
       s->bone_collider_drilled = false;
     }
-    if (s->contact_wires_mesh >= 0) {
+    if (s->contact_wires_mesh >= 0 && s->contact_wires_shown) {
       s->contact_wires_stale = true;
       RefreshContactTool(model, s);  // no wire left in the bone
     }

@@ -126,6 +126,7 @@ struct SimState {
   // #5 or #7 changed which wires are left.
   int contact_wires_mesh = -1;
   bool contact_wires_stale = false;
+  bool contact_wires_shown = false;     // the wires mesh holds at least one wire
   // The bone collider (bone_collider.h): the base and the bores meshes, and
   // whether drilling changed them from the pristine ones (then a reset puts
   // those back). The skin mesh stops only the driller.
@@ -133,6 +134,10 @@ struct SimState {
   int contact_bores_mesh = -1;
   int contact_skin_mesh = -1;
   bool bone_collider_drilled = false;
+  // The pristine collider, built ahead (PreparePristineCollider), so that a
+  // reset swaps it in at once instead of building a BVH with the servo
+  // paused; used up by that reset.
+  contact::MeshGeometryPtr pristine_bone_geometry, pristine_bores_geometry;
   device::StalenessWatchdog watchdog;
   device::RecoveryRamp recovery;
   // The actuators' heat (continuous-force supervision): the device's, so a
@@ -236,6 +241,10 @@ void ResetSimState(const SimModel& model, SimState* state);
 // or shifted), and the discarded wires' collider (contact_wires_stale);
 // until then the contact renders nothing.
 void RefreshContactTool(const SimModel& model, SimState* state);
+
+// Non-RT, any time (the servo never touches these two members): builds the
+// pristine bone collider's geometry for the next reset if it is not ready.
+void PreparePristineCollider(const SimModel& model, SimState* state);
 
 // RT. One servo tick.
 void SimStep(const SimModel& model, const SimInput& input, SimState* state, SimOutput* out) noexcept;
