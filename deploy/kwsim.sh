@@ -100,7 +100,12 @@ cmd_demo() {
   local verified=no
   grep -q '"event":"exit".*"volume_verified":true' "$ROOT/out/observe.jsonl" && verified=yes
   log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events)"
+  # kwsim-xray's batch mode: AP and lateral radiographs of the phantom (the
+  # live client's shots of the drilled hand are still to come).
+  for pose in ap lateral; do
+    "$BUILD/bin/kwsim-xray" --volume default --pose "$pose" --size 512 -o "$ROOT/out/xray-$pose.png" >&2 || status=$?
+  done
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-ap.png, xray-lateral.png: the phantom's radiographs)"
   return $status
 }
 
