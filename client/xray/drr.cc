@@ -129,7 +129,8 @@ double LineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wir
     while (t < t1 && --budget > 0) {
       const Eigen::Vector3i brick = ijk / volume::kBrickEdge;
       const int32_t id = brick.x() + nb.x() * (brick.y() + nb.y() * brick.z());
-      if (!vol.BrickStored(id)) {
+      const volume::Voxel* data = vol.BrickData(id);
+      if (data == nullptr) {
         // All air: step voxel by voxel would cost 8 per brick; jump to the
         // brick's exit instead (its faces are voxel faces).
         double t_exit = t1;
@@ -150,15 +151,25 @@ double LineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wir
         if ((ijk.array() < 0).any() || (ijk.array() >= n.array()).any()) break;
         continue;
       }
-      int axis = 0;
-      if (t_max[1] < t_max[axis]) axis = 1;
-      if (t_max[2] < t_max[axis]) axis = 2;
-      const double t_next = std::min(t_max[axis], t1);
-      sum += static_cast<double>(mu[vol.Get(ijk)]) * (t_next - t) * len_per_t;
-      t = t_next;
-      ijk[axis] += step[axis];
-      t_max[axis] += t_delta[axis];
-      if (ijk[axis] < 0 || ijk[axis] >= n[axis]) break;
+      // Voxel by voxel through this stored brick, until the ray leaves it.
+      const Eigen::Vector3i lo = brick * volume::kBrickEdge;
+      while (true) {
+        int axis = 0;
+        if (t_max[1] < t_max[axis]) axis = 1;
+        if (t_max[2] < t_max[axis]) axis = 2;
+        const double t_next = std::min(t_max[axis], t1);
+        const volume::Voxel v = data[volume::BrickVoxelOffset(ijk.x() - lo.x(), ijk.y() - lo.y(), ijk.z() - lo.z())];
+        sum += static_cast<double>(mu[v]) * (t_next - t) * len_per_t;
+        t = t_next;
+        if (t >= t1) break;
+        ijk[axis] += step[axis];
+        t_max[axis] += t_delta[axis];
+        if (ijk[axis] < 0 || ijk[axis] >= n[axis]) {
+          t = t1;
+          break;
+        }
+        if (ijk[axis] < lo[axis] || ijk[axis] >= lo[axis] + volume::kBrickEdge) break;  // into the next brick
+      }
     }
   }
   for (const WireCylinder& w : wires) {

@@ -279,12 +279,15 @@ class Volume {
   // Bytes held: voxel storage capacity plus the brick table.
   size_t StoredBytes() const noexcept;
 
- private:
-  // Stored brick data or nullptr for a missing brick.
+  // A stored brick's 512 voxels (BrickVoxelOffset order), or nullptr for a
+  // missing (all-air) one: for readers that walk a brick at a time (the
+  // DRR). Valid until the volume is changed. Requires 0 <= id < brick_count().
   const Voxel* BrickData(int32_t id) const noexcept {
     const int32_t slot = table_[static_cast<size_t>(id)];
     return slot < 0 ? nullptr : storage_.data() + static_cast<size_t>(slot) * kBrickVoxels;
   }
+
+ private:
   Voxel* AllocateBrick(int32_t id);
   Voxel GetUnchecked(int x, int y, int z) const noexcept;
 
