@@ -21,7 +21,7 @@ export KWSIM_DDS_CONFIG="${KWSIM_DDS_CONFIG:-$ROOT/deploy/cyclonedds-loopback.xm
 PACKAGES=(
   build-essential cmake pkg-config git
   cyclonedds-dev cyclonedds-tools
-  libbullet-dev libeigen3-dev libopencv-dev libzstd-dev
+  libbullet-dev libeigen3-dev libopencv-dev libzstd-dev libgdcm-dev libgdcm-tools
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )

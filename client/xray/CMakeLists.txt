@@ -1,9 +1,11 @@
 # kwsim_xray: the X-ray client's image generation (C-arm geometry, DRR by
-# exact voxel traversal, the fluoroscopy look); kwsim-xray: the program.
+# exact voxel traversal, the fluoroscopy look, DICOM files); kwsim-xray: the program.
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-add_library(kwsim_xray STATIC carm.cc drr.cc look.cc)
+find_package(GDCM REQUIRED CONFIG)
+add_library(kwsim_xray STATIC carm.cc drr.cc look.cc dicom.cc)
 target_include_directories(kwsim_xray PUBLIC ${PROJECT_SOURCE_DIR})
-target_include_directories(kwsim_xray SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
-target_link_libraries(kwsim_xray PUBLIC kwsim_volume kwsim_math opencv_core opencv_imgproc Threads::Threads PRIVATE kwsim_warnings)
+target_include_directories(kwsim_xray SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS})
+target_link_libraries(kwsim_xray PUBLIC kwsim_volume kwsim_math opencv_core opencv_imgproc gdcmMSFF Threads::Threads
+                      PRIVATE kwsim_warnings)
 add_executable(kwsim-xray main.cc)
 target_link_libraries(kwsim-xray PRIVATE kwsim_xray kwsim_rt opencv_imgcodecs CLI11::CLI11 kwsim_warnings)

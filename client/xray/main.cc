@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "client/xray/carm.h"
+#include "client/xray/dicom.h"
 #include "client/xray/drr.h"
 #include "client/xray/look.h"
 #include "common/rt/thread_priority.h"
@@ -50,13 +51,14 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "worker threads (default: every core)")->check(CLI::Range(0, 64));
   app.add_option("--nice", nice, "scheduling nice value, 0-19 (default 10: yield to a servo on this PC)")
       ->check(CLI::Range(0, 19));
-  app.add_option("-o,--output", output, "the image: a .png file")->required();
+  app.add_option("-o,--output", output, "the image: a .png file, or a .dcm file (DICOM, modality RF)")->required();
   CLI11_PARSE(app, argc, argv);
   rt::ReniceProcess(nice);
 
   const std::filesystem::path out_path(output);
-  if (out_path.extension() != ".png") {
-    std::fprintf(stderr, "kwsim-xray: -o %s: the output must be a .png file\n", output.c_str());
+  const bool dicom = out_path.extension() == ".dcm";
+  if (out_path.extension() != ".png" && !dicom) {
+    std::fprintf(stderr, "kwsim-xray: -o %s: the output must be a .png or .dcm file\n", output.c_str());
     return 2;
   }
   xray::CArmGeometry g;
@@ -95,8 +97,18 @@ int main(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   const xray::LineIntegralImage img = xray::RenderLineIntegrals(pr, *vol, {}, xray::AttenuationModel{}, n);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  const cv::Mat png = xray::Fluoroscopy8(img, look);
-  if (!cv::imwrite(output, png)) {
+  const cv::Mat picture = xray::Fluoroscopy8(img, look);
+  if (dicom) {
+    try {
+      xray::XrayDicomInfo info;
+      info.geometry = g;
+      info.series_description = "kwsim-xray " + xray::FormatPose(g.angles);
+      xray::WriteXrayDicom(out_path, picture, info);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "kwsim-xray: -o %s: %s\n", output.c_str(), e.what());
+      return 3;
+    }
+  } else if (!cv::imwrite(output, picture)) {
     std::fprintf(stderr, "kwsim-xray: -o %s: could not write the file\n", output.c_str());
     return 3;
   }

@@ -56,6 +56,44 @@ TEST_F(XrayBatch, AVolumeFileBecomesAPngOfTheView) {
   EXPECT_GT(cv::imread(lat.string(), cv::IMREAD_UNCHANGED).at<uint8_t>(32, 32), 200);
 }
 
+// The DICOM file as GDCM's own tools read it: modality RF, size, pixel
+// spacing at the detector, source-detector and source-patient distances and
+// the positioner's angles.
+TEST_F(XrayBatch, TheDicomFileReadsBackInGdcmsToolsWithItsGeometry) {
+  volume::Volume v(Eigen::Vector3i(32, 32, 32), 0.5e-3);
+  for (int z = 12; z < 20; ++z)
+    for (int y = 4; y < 28; ++y)
+      for (int x = 12; x < 20; ++x) v.Set({x, y, z}, volume::MakeVoxel(volume::Tissue::kCortical, 1.9));
+  const auto mha = dir_ / "bar.mha";
+  volume::WriteMetaImage(v, mha);
+  const auto dcm = dir_ / "bar.dcm";
+  test::Subprocess p({test::BinPath("kwsim-xray"), "--volume", mha.string(), "--pose", "LAO30,CRAN10", "--size", "64",
+                      "--detector-mm", "40", "--sdd-mm", "900", "--sid-mm", "600", "-o", dcm.string()});
+  ASSERT_EQ(p.Wait(60s), 0) << p.output();
+  ASSERT_TRUE(std::filesystem::exists("/usr/bin/gdcminfo")) << "gdcminfo missing: deploy/kwsim.sh setup installs libgdcm-tools";
+  test::Subprocess info({"/usr/bin/gdcminfo", dcm.string()});
+  ASSERT_EQ(info.Wait(30s), 0);
+  EXPECT_NE(info.output().find("1.2.840.10008.5.1.4.1.1.12.2"), std::string::npos) << info.output();  // RF storage
+  EXPECT_NE(info.output().find("Dimensions: (64,64,1)"), std::string::npos) << info.output();
+  EXPECT_NE(info.output().find("PhotometricInterpretation: MONOCHROME2"), std::string::npos) << info.output();
+  test::Subprocess dump({"/usr/bin/gdcmdump", dcm.string()});
+  ASSERT_EQ(dump.Wait(30s), 0);
+  const std::string d = dump.output();
+  const auto value = [&](const std::string& tag) {
+    const size_t at = d.find("(" + tag + ")");
+    if (at == std::string::npos) return std::string("<missing>");
+    const size_t a = d.find('[', at), b = d.find(']', at);
+    return a == std::string::npos || b == std::string::npos || b < a ? std::string("<none>") : d.substr(a + 1, b - a - 1);
+  };
+  EXPECT_EQ(value("0008,0060").substr(0, 2), "RF");
+  EXPECT_DOUBLE_EQ(std::stod(value("0018,1110")), 900.0);   // Distance Source to Detector
+  EXPECT_DOUBLE_EQ(std::stod(value("0018,1111")), 600.0);   // Distance Source to Patient
+  EXPECT_DOUBLE_EQ(std::stod(value("0018,1164")), 0.625);   // Imager Pixel Spacing: 40 mm / 64
+  EXPECT_DOUBLE_EQ(std::stod(value("0018,1510")), 30.0);    // Positioner Primary Angle (LAO)
+  EXPECT_DOUBLE_EQ(std::stod(value("0018,1511")), 10.0);    // Positioner Secondary Angle (CRAN)
+  EXPECT_NE(d.find("(0028,0010) US 64"), std::string::npos) << d.substr(0, 2000);  // Rows
+}
+
 TEST_F(XrayBatch, BadArgumentsAreRefusedNamingThem) {
   const auto run = [&](std::vector<std::string> args) {
     args.insert(args.begin(), test::BinPath("kwsim-xray"));
