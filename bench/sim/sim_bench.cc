@@ -297,7 +297,7 @@ int main(int argc, char** argv) {
     // 6. The bone collider following the bores (sim/bone_collider.h), on the
     // default 0.25 mm phantom after the default procedure: what the mesher
     // thread spends per update (the bores only: it must stay under its
-    // 100 ms update interval) and when a bore reaches a new chunk (the base
+    // 200 ms update interval with room to spare) and when a bore reaches a new chunk (the base
     // too), and what the servo thread spends swapping it in.
     {
       const auto model = kwsim::sim::MakeSimModel(kwsim::sim::DefaultScenario());

@@ -1,8 +1,11 @@
 #include "server/app/bone_mesher.h"
 
+#include <sys/resource.h>
+
 #include <cstdio>
 #include <exception>
 
+#include "common/rt/thread_priority.h"
 #include "server/sim/bone_collider.h"
 
 namespace kwsim::server {
@@ -71,6 +74,10 @@ BoneMesherStats BoneMesherThread::stats() const {
 }
 
 void BoneMesherThread::Run() {
+  // Background work: it yields to every other thread on the machine (the
+  // servo's helpers, a remote device's process, the clients), whatever the
+  // servo was granted; the collider is then late, never the samples.
+  setpriority(PRIO_PROCESS, static_cast<id_t>(rt::CurrentThreadId()), 19);
   std::unique_ptr<sim::BoneColliderMesher> mesher;
   uint64_t generation = 0;
   auto last = std::chrono::steady_clock::now() - min_interval_;

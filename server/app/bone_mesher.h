@@ -3,8 +3,9 @@
 // meshing or building a BVH.
 //
 // The servo forwards each edited brick (a copy of its voxels) to Bricks();
-// this thread applies them to its own copy of the volume, re-extracts the
-// chunks they touch at most every min_interval, builds the contact
+// this thread (at nice 19: background work that yields to everything else
+// on the machine) applies them to its own copy of the volume, re-extracts
+// the chunks they touch at most every min_interval, builds the contact
 // geometry (PrepareMesh + BVH) and offers it in one ColliderSwap; the servo
 // takes it between two ticks (ContactWorld::SwapMeshGeometry, O(1), no
 // allocation) and hands the replaced geometry back, which is freed here.
@@ -53,7 +54,7 @@ struct BoneMesherStats {
 class BoneMesherThread {
  public:
   explicit BoneMesherThread(const sim::SimModel& model,
-                            std::chrono::milliseconds min_interval = std::chrono::milliseconds(100));
+                            std::chrono::milliseconds min_interval = std::chrono::milliseconds(200));
   ~BoneMesherThread();
   BoneMesherThread(const BoneMesherThread&) = delete;
   BoneMesherThread& operator=(const BoneMesherThread&) = delete;
