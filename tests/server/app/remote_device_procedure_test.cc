@@ -576,6 +576,22 @@ TEST_F(RemoteProcedure, ScriptedRemoteDeviceDrivesAllTwelveTransitions) {
   // It trims what the fixtures and the sampling give away, no more.
   EXPECT_LE(pas["dissipated_J"].get<double>(), 0.02);
   EXPECT_LT(pas["active_ticks"].get<uint64_t>(), summary["ticks"].get<uint64_t>() / 4);
+  // The Free state's bone collider followed the bore: the mesher rebuilt it
+  // off the servo thread and the servo swapped it in.
+  const auto& collider = summary["bone_collider"];
+  std::printf("[remote] bone collider: %llu rebuilds (%llu with the base), %llu fine chunks, last %.1f ms, %llu "
+              "bricks (%llu dropped), swapped in: %s\n",
+              collider["rebuilds"].get<unsigned long long>(), collider["base_rebuilds"].get<unsigned long long>(),
+              collider["fine_chunks"].get<unsigned long long>(), collider["last_rebuild_ms"].get<double>(),
+              collider["bricks"].get<unsigned long long>(), collider["bricks_dropped"].get<unsigned long long>(),
+              collider["swapped_in"].get<bool>() ? "yes" : "no");
+  EXPECT_GE(collider["rebuilds"].get<uint64_t>(), 1u);
+  EXPECT_GE(collider["base_rebuilds"].get<uint64_t>(), 1u);
+  EXPECT_GE(collider["fine_chunks"].get<uint64_t>(), 1u);
+  EXPECT_GT(collider["last_rebuild_ms"].get<double>(), 0.0);
+  EXPECT_GT(collider["bricks"].get<uint64_t>(), 0u);
+  EXPECT_EQ(collider["bricks_dropped"].get<uint64_t>(), 0u);
+  EXPECT_TRUE(collider["swapped_in"].get<bool>());
 }
 
 }  // namespace

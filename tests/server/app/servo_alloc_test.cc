@@ -3,7 +3,9 @@
 // allocates nothing, in every state of the default procedure.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <thread>
 #include <cstdio>
 
 #include "server/app/remote_device.h"
@@ -55,6 +57,14 @@ TEST(ServoAlloc, TheServerTickAllocatesNothing) {
     // Off the servo: what the main thread and the comm thread do.
     if (state.contact_tool_stale) sim::RefreshContactTool(*model, &state);
     DrainQueues(servo);
+    // The virtual clock outruns the mesher (at nice 19): once bone was
+    // removed, give it the time a real-time run would, so that the next
+    // chunk's ticks take its swap.
+    if (state.counters.removed_bone_m3 > 0.0 && servo.mesher_stats().rebuilds == 0) {
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+      while (servo.mesher_stats().rebuilds == 0 && std::chrono::steady_clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
   }
   const BoneMesherStats mesher = servo.mesher_stats();
   std::printf("[servo] default procedure, %llu ticks: %ld allocations on the servo thread; the mesher offered %llu "
