@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
@@ -23,17 +24,24 @@ class XrayBatch : public ::testing::Test {
     std::filesystem::create_directories(dir_);
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
+  // A cortical bar 4 mm across and (n - 8) voxels long along y, centred in
+  // an n-voxel cube of air, written as MetaImage.
+  std::filesystem::path WriteBar(int n, double h_m) const {
+    volume::Volume v(Eigen::Vector3i(n, n, n), h_m);
+    const int half = static_cast<int>(std::lround(2e-3 / h_m));
+    for (int z = n / 2 - half; z < n / 2 + half; ++z)
+      for (int y = 4; y < n - 4; ++y)
+        for (int x = n / 2 - half; x < n / 2 + half; ++x) v.Set({x, y, z}, volume::MakeVoxel(volume::Tissue::kCortical, 1.9));
+    const auto mha = dir_ / ("bar" + std::to_string(n) + ".mha");
+    volume::WriteMetaImage(v, mha);
+    return mha;
+  }
   std::filesystem::path dir_;
 };
 
 TEST_F(XrayBatch, AVolumeFileBecomesAPngOfTheView) {
   // A cortical bar 4 x 4 mm across, 20 mm along y, in a 24 mm cube of air.
-  volume::Volume v(Eigen::Vector3i(48, 48, 48), 0.5e-3);
-  for (int z = 20; z < 28; ++z)
-    for (int y = 4; y < 44; ++y)
-      for (int x = 20; x < 28; ++x) v.Set({x, y, z}, volume::MakeVoxel(volume::Tissue::kCortical, 1.9));
-  const auto mha = dir_ / "bar.mha";
-  volume::WriteMetaImage(v, mha);
+  const auto mha = WriteBar(48, 0.5e-3);
   const auto png = dir_ / "bar.png";
   test::Subprocess p({test::BinPath("kwsim-xray"), "--volume", mha.string(), "--pose", "ap", "--size", "64",
                       "--detector-mm", "40", "-o", png.string()});
@@ -60,12 +68,7 @@ TEST_F(XrayBatch, AVolumeFileBecomesAPngOfTheView) {
 // spacing at the detector, source-detector and source-patient distances and
 // the positioner's angles.
 TEST_F(XrayBatch, TheDicomFileReadsBackInGdcmsToolsWithItsGeometry) {
-  volume::Volume v(Eigen::Vector3i(32, 32, 32), 0.5e-3);
-  for (int z = 12; z < 20; ++z)
-    for (int y = 4; y < 28; ++y)
-      for (int x = 12; x < 20; ++x) v.Set({x, y, z}, volume::MakeVoxel(volume::Tissue::kCortical, 1.9));
-  const auto mha = dir_ / "bar.mha";
-  volume::WriteMetaImage(v, mha);
+  const auto mha = WriteBar(32, 0.5e-3);
   const auto dcm = dir_ / "bar.dcm";
   test::Subprocess p({test::BinPath("kwsim-xray"), "--volume", mha.string(), "--pose", "LAO30,CRAN10", "--size", "64",
                       "--detector-mm", "40", "--sdd-mm", "900", "--sid-mm", "600", "-o", dcm.string()});

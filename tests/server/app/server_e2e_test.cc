@@ -233,10 +233,10 @@ TEST_F(ServerE2E, ClientKilledMidSessionLeavesTheServoUndisturbed) {
   std::this_thread::sleep_for(3000ms);
   const kwsim_ServerStatus after = latest();
   const test::StallProbe::Figures noise = probe.Stop();
-  std::printf("[e2e] before kill: ticks %llu overruns %llu p99 %.0f us; after: ticks %llu overruns %llu p99 %.0f us; "
+  std::printf("[e2e] before kill: ticks %llu overruns %llu; after: ticks %llu overruns %llu p99 %.0f us; "
               "a probe sleeping the servo's way meanwhile (%s): %llu late over 1 ms, p99 %.0f us\n",
               static_cast<unsigned long long>(before.ticks), static_cast<unsigned long long>(before.overruns),
-              before.period_error_p99_us, static_cast<unsigned long long>(after.ticks),
+              static_cast<unsigned long long>(after.ticks),
               static_cast<unsigned long long>(after.overruns), after.period_error_p99_us,
               noise.realtime ? "SCHED_FIFO" : "normal priority", static_cast<unsigned long long>(noise.late_over_1ms),
               noise.p99_us);

@@ -118,6 +118,7 @@ TEST(BoneCollider, TheRebuiltColliderHasTheBoreAndThePristineOneDoesNot) {
   EXPECT_LE(u.fine_chunks, 8u);
   EXPECT_EQ(u.chunks_extracted, u.fine_chunks);
   EXPECT_LT(u.base.indices.size(), base.indices.size());
+  EXPECT_GT(u.bores.indices.size(), 3u);  // more than the far speck
 
   const Probe before = LowerIntoTheBore(base, FarSpeckMesh());
   const Probe after = LowerIntoTheBore(u.base, u.bores);
