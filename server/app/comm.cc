@@ -464,6 +464,7 @@ struct CommBridge::Impl {
     st.memory_locked = servo->scheduling().memory_locked;
     Text(st.scheduling_note, servo->scheduling().note);
     st.stats_window_s = s.window_s;
+    st.stats_window_end_ns = static_cast<uint64_t>(s.window_end_ns);
     st.loop_rate_hz = s.rate_hz;
     st.period_error_p50_us = s.period_error_p50_us;
     st.period_error_p99_us = s.period_error_p99_us;

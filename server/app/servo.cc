@@ -190,6 +190,7 @@ void ServoLoop::Run(uint64_t ticks) {
       s.ticks = tick_;
       s.overruns = overruns_;
       s.window_s = static_cast<double>(now_ns - window_start_ns) * 1e-9;
+      s.window_end_ns = now_ns;
       s.rate_hz = s.window_s > 0 ? static_cast<double>(tick_ - window_start_tick) / s.window_s : 0.0;
       s.period_error_p50_us = window_period_error_.Quantile(0.5);
       s.period_error_p99_us = window_period_error_.Quantile(0.99);

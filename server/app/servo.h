@@ -111,6 +111,7 @@ struct LoopStats {
   uint64_t ticks = 0;
   uint64_t overruns = 0;  // ticks whose compute ran past the next deadline
   double window_s = 0;    // wall time the window covered (0: no window yet)
+  int64_t window_end_ns = 0;  // CLOCK_MONOTONIC when it closed
   double period_error_p50_us = 0, period_error_p99_us = 0, period_error_p999_us = 0, period_error_max_us = 0;
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
   double rate_hz = 0;     // ticks in the window / window_s

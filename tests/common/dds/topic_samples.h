@@ -235,7 +235,7 @@ inline std::string Describe(const kwsim_XrayImage& s) {
 
 inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {
   *s = {};
-  s->session_id = 77ull + k; s->attempt_id = 4; s->stats_window_s = 1.001;
+  s->session_id = 77ull + k; s->attempt_id = 4; s->stats_window_s = 1.001; s->stats_window_end_ns = 5000000000ull + k;
   s->stamp_ns = k; s->sim_time_s = k; s->clock = kwsim_CLOCK_VIRTUAL; s->realtime_scheduling = false; s->memory_locked = true;
   std::snprintf(s->scheduling_note, sizeof s->scheduling_note, "SCHED_FIFO refused: EPERM");
   s->loop_rate_hz = 1000; s->period_error_p50_us = 3; s->period_error_p99_us = 40; s->period_error_p999_us = 90;
@@ -246,7 +246,7 @@ inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {
   s->stopping = true;
 }
 inline std::string Describe(const kwsim_ServerStatus& s) {
-  return Text()("session", s.session_id)("attempt", s.attempt_id)("window", s.stats_window_s)("stamp", s.stamp_ns)
+  return Text()("session", s.session_id)("attempt", s.attempt_id)("window", s.stats_window_s)("window_end", s.stats_window_end_ns)("stamp", s.stamp_ns)
       ("t", s.sim_time_s)("clock", s.clock)("rt", s.realtime_scheduling)("lock", s.memory_locked)
       ("note", s.scheduling_note)("rate", s.loop_rate_hz)("p50", s.period_error_p50_us)("p99", s.period_error_p99_us)
       ("p999", s.period_error_p999_us)("max", s.period_error_max_us)("c50", s.compute_p50_us)("c99", s.compute_p99_us)

@@ -224,34 +224,49 @@ TEST_F(ServerE2E, ClientKilledMidSessionLeavesTheServoUndisturbed) {
       status_r.WaitTakeEach([&](const kwsim_ServerStatus& s, const dds::SampleInfo&) { last = s; got = true; }, 200ms);
     return last;
   };
-  std::this_thread::sleep_for(2500ms);
-  const kwsim_ServerStatus before = latest();
   // The VM's own stalls over the same seconds, measured the servo's way.
   test::StallProbe probe;
+  std::this_thread::sleep_for(2500ms);
+  const kwsim_ServerStatus before = latest();
   clients[0]->Kill(SIGKILL);  // a client dies without saying goodbye
   clients[0]->Wait(5s);
   std::this_thread::sleep_for(3000ms);
   const kwsim_ServerStatus after = latest();
-  const test::StallProbe::Figures noise = probe.Stop();
-  std::printf("[e2e] before kill: ticks %llu overruns %llu; after: ticks %llu overruns %llu p99 %.0f us; "
-              "a probe sleeping the servo's way meanwhile (%s): %llu late over 1 ms, p99 %.0f us\n",
+  probe.Stop();
+  // The probe over the servo's own seconds (both on CLOCK_MONOTONIC): the
+  // overruns between the two statuses' windows, and the period error over
+  // the very window after's p99 covers. Stalls come in bursts: a window a
+  // second off sees other ones (CI: servo p99 1470 us, probe 62 us a window later).
+  const auto end_ns = static_cast<int64_t>(after.stats_window_end_ns);
+  const test::StallProbe::Figures noise = probe.Between(static_cast<int64_t>(before.stats_window_end_ns), end_ns);
+  const test::StallProbe::Figures noise_window =
+      probe.Between(end_ns - static_cast<int64_t>(after.stats_window_s * 1e9), end_ns);
+  std::printf("[e2e] before kill: ticks %llu overruns %llu; after: ticks %llu overruns %llu, period error p99 %.0f us max %.0f us "
+              "compute max %.0f us over its %.2f s window; probes sleeping the servo's way meanwhile on %d CPUs (%s), "
+              "the worst: %llu late over 1 ms, p99 %.0f us max %.0f us over the same window\n",
               static_cast<unsigned long long>(before.ticks), static_cast<unsigned long long>(before.overruns),
-              static_cast<unsigned long long>(after.ticks),
-              static_cast<unsigned long long>(after.overruns), after.period_error_p99_us,
-              noise.realtime ? "SCHED_FIFO" : "normal priority", static_cast<unsigned long long>(noise.late_over_1ms),
-              noise.p99_us);
+              static_cast<unsigned long long>(after.ticks), static_cast<unsigned long long>(after.overruns),
+              after.period_error_p99_us, after.period_error_max_us, after.compute_max_us, after.stats_window_s,
+              noise.cpus, noise.realtime ? "SCHED_FIFO" : "normal priority", static_cast<unsigned long long>(noise.late_over_1ms),
+              noise_window.p99_us, noise_window.max_us);
   ASSERT_GT(before.ticks, 0u);
   EXPECT_GE(after.ticks, before.ticks + 2500);  // still 1 kHz
-  // The dead reader costs the servo nothing: no more overruns and no larger
-  // period error than the machine's own noise. A servo that waited on DDS
-  // for it would overrun hundreds of ticks and show a period error of
-  // milliseconds; the VM alone stalls even a SCHED_FIFO thread now and then
-  // (0-60 overruns in 3 s seen without any kill), which the probe measures.
-  // The p99 figures are per 1 s window. Sanitizer builds are too slow for timing.
+  // The dead reader costs the servo nothing. A servo that waited on DDS for
+  // it would block for the writer's max_blocking_time (100 ms) again and
+  // again: a period error of 100 ms and a collapsing tick count. The VM
+  // alone stalls even a SCHED_FIFO thread now and then, one vCPU at a time
+  // (0-60 overruns in 3 s seen without any kill; once 47 in the servo
+  // against 6 in a single unpinned probe), so the bounds are the worst
+  // pinned probe's figures with a margin that a blocked servo still exceeds
+  // (broken once, 100 ms in one tick a second: compute max 100102 us, fails).
+  // The p99 and max are per 1 s window. Sanitizer builds are too slow for timing.
 #if !defined(__SANITIZE_ADDRESS__)
   EXPECT_GT(noise.wakeups, 2500u);
-  EXPECT_LE(after.overruns - before.overruns, 2 * noise.late_over_1ms + 20);
-  EXPECT_LE(after.period_error_p99_us, std::max(1000.0, 3.0 * noise.p99_us));
+  EXPECT_GT(noise_window.wakeups, 500u);
+  EXPECT_LE(after.overruns - before.overruns, 2 * noise.late_over_1ms + 100);
+  EXPECT_LE(after.period_error_p99_us, std::max(5000.0, 3.0 * noise_window.p99_us));
+  EXPECT_LE(after.period_error_max_us, std::max(50000.0, 3.0 * noise_window.max_us));
+  EXPECT_LE(after.compute_max_us, std::max(50000.0, 3.0 * noise_window.max_us));  // a tick blocked in DDS
 #endif
   EXPECT_EQ(server->Wait(30s), 0) << server->output();
 }
