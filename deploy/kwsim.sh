@@ -22,6 +22,7 @@ PACKAGES=(
   build-essential cmake pkg-config git
   cyclonedds-dev cyclonedds-tools
   libbullet-dev libeigen3-dev libopencv-dev libzstd-dev libgdcm-dev libgdcm-tools
+  plastimatch
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
