@@ -46,6 +46,8 @@ bool CommandClient::ServerMatched() const {
   return endpoints_->command_w.MatchedReaders() > 0 && endpoints_->reply_r.MatchedWriters() > 0;
 }
 
+int CommandClient::MatchedCommandReaders() const { return endpoints_->command_w.MatchedReaders(); }
+
 bool CommandClient::WaitForServer(std::chrono::milliseconds timeout) const {
   return dds::PollUntil([&] { return ServerMatched(); }, timeout);
 }
@@ -124,12 +126,19 @@ kwsim_Command CommandClient::AlignWire(uint16_t wire_instance) {
   return c;
 }
 
-kwsim_Command CommandClient::XrayShot(kwsim_XrayView view, double orbital_rad, double angular_rad) {
+kwsim_Command CommandClient::XrayShot(kwsim_XrayView view, double primary_rad, double secondary_rad) {
   kwsim_Command c{};
   c.kind = kwsim_COMMAND_XRAY_SHOT;
   c.xray_view = view;
-  c.carm_angles_rad[0] = orbital_rad;
-  c.carm_angles_rad[1] = angular_rad;
+  c.carm_angles_rad[0] = primary_rad;
+  c.carm_angles_rad[1] = secondary_rad;
+  return c;
+}
+
+kwsim_Command CommandClient::FluoroPedal(bool pressed) {
+  kwsim_Command c{};
+  c.kind = kwsim_COMMAND_FLUORO_PEDAL;
+  c.value = pressed ? 1.0 : 0.0;
   return c;
 }
 

@@ -44,6 +44,9 @@ class CommandClient {
   // True once a server's Command reader and CommandReply writer are matched.
   bool ServerMatched() const;
   bool WaitForServer(std::chrono::milliseconds timeout) const;
+  // Command readers matched (the server's and, e.g., X-ray clients'): a
+  // command is volatile, so a client that must act on it waits for its reader.
+  int MatchedCommandReaders() const;
 
   // Sends `command` (client_id and command_id are filled here) and waits for
   // its reply. Waits for the match first, within the same timeout.
@@ -58,7 +61,11 @@ class CommandClient {
   // Command samples by kind (SI values; text within its bound).
   static kwsim_Command SelectWire(uint16_t wire_id);
   static kwsim_Command AlignWire(uint16_t wire_instance = 0);  // 0: the last discarded wire
-  static kwsim_Command XrayShot(kwsim_XrayView view, double orbital_rad = 0.0, double angular_rad = 0.0);
+  // XRAY_CUSTOM: primary (LAO +, RAO -) and secondary (CRAN +, CAUD -) angles.
+  static kwsim_Command XrayShot(kwsim_XrayView view, double primary_rad = 0.0, double secondary_rad = 0.0);
+  // Pressed: repeat at least every second while held (an X-ray client
+  // releases a pedal it has not heard of for 1 s: a dead GUI stops the beam).
+  static kwsim_Command FluoroPedal(bool pressed);
   static kwsim_Command Reset();
   static kwsim_Command LoadScenario(const std::string& path_or_default);
   static kwsim_Command SetParameter(const std::string& name, double value_si);

@@ -67,6 +67,7 @@ void WriteXrayDicom(const std::filesystem::path& path, const cv::Mat& image, con
   gmtime_r(&now, &utc);
   std::strftime(date, sizeof(date), "%Y%m%d", &utc);
   std::strftime(tm, sizeof(tm), "%H%M%S", &utc);
+  put(0x0028, 0x0004, "MONOCHROME2");   // also in the data set: GDCM's spacing helper reads it there
   put(0x0008, 0x0018, uid.Generate());  // SOP Instance UID
   put(0x0008, 0x0020, date);            // Study Date
   put(0x0008, 0x0030, tm);

@@ -1,5 +1,10 @@
-// kwsim-xray: X-ray images from the voxel model. Today the batch mode
-// (no server): a volume file or the embedded phantom, a C-arm pose, a PNG.
+// kwsim-xray: X-ray images from the voxel model.
+// - Batch mode (-o, no server): a volume file or the embedded phantom, a
+//   C-arm pose, a PNG or DICOM file.
+// - Live mode (--live): a C-arm on the server's session over DDS: shots,
+//   pulsed fluoroscopy and image requests, published as XrayImage.
+#include <signal.h>
+
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -13,7 +18,9 @@
 #include "client/xray/carm.h"
 #include "client/xray/dicom.h"
 #include "client/xray/drr.h"
+#include "client/xray/live.h"
 #include "client/xray/look.h"
+#include "common/dds/participant.h"
 #include "common/rt/thread_priority.h"
 #include "common/volume/phantom.h"
 #include "common/volume/volume_io.h"
@@ -27,6 +34,9 @@ bool ParseMm3(const std::string& text, kwsim::Vec3* out) {
   *out = kwsim::Vec3(x, y, z) * 1e-3;
   return out->allFinite();
 }
+
+volatile sig_atomic_t g_stop = 0;
+void OnSignal(int) { g_stop = 1; }
 
 }  // namespace
 
@@ -51,9 +61,90 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "worker threads (default: every core)")->check(CLI::Range(0, 64));
   app.add_option("--nice", nice, "scheduling nice value, 0-19 (default 10: yield to a servo on this PC)")
       ->check(CLI::Range(0, 19));
-  app.add_option("-o,--output", output, "the image: a .png file, or a .dcm file (DICOM, modality RF)")->required();
+  app.add_option("-o,--output", output, "batch mode: the image, a .png file or a .dcm file (DICOM, modality RF)");
+  bool live = false, exit_when_gone = false;
+  double duration_s = 0.0, shot_exposure_ms = 50.0, pulse_ms = 10.0, fluoro_rate_hz = 15.0;
+  std::string source_id = "xray-1", save_dir, dds_config;
+  app.add_flag("--live", live, "live mode: a C-arm on the server's session over DDS (XRAY_SHOT, FLUORO_PEDAL, XrayRequest)");
+  app.add_option("--source-id", source_id, "live: this client's XrayImage key (default xray-1)");
+  app.add_option("--fluoro-rate", fluoro_rate_hz, "live: pulsed fluoroscopy images per second (default 15)")
+      ->check(CLI::Range(0.5, 60.0));
+  app.add_option("--shot-exposure-ms", shot_exposure_ms, "live: exposure counted per shot, ms (default 50)")
+      ->check(CLI::Range(0.0, 10000.0));
+  app.add_option("--pulse-ms", pulse_ms, "live: exposure counted per fluoroscopy pulse, ms (default 10)")
+      ->check(CLI::Range(0.0, 1000.0));
+  app.add_option("--save-dir", save_dir, "live: write every shot here as <label>.png and <label>.dcm");
+  app.add_option("--duration", duration_s, "live: seconds to run (0: until Ctrl-C)")->check(CLI::Range(0.0, 1e7));
+  app.add_flag("--exit-when-gone", exit_when_gone, "live: exit when the server is gone (after it was seen)");
+  app.add_option("--dds-config", dds_config, "live: Cyclone DDS XML config (default: KWSIM_DDS_CONFIG, else loopback)");
   CLI11_PARSE(app, argc, argv);
   rt::ReniceProcess(nice);
+  if (live == !output.empty()) {
+    std::fprintf(stderr, "kwsim-xray: give either -o FILE (batch mode) or --live\n");
+    return 2;
+  }
+  if (live) {
+    xray::LiveOptions lo;
+    lo.source_id = source_id;
+    lo.geometry.source_detector_m = sdd_mm * 1e-3;
+    lo.geometry.source_isocentre_m = sid_mm * 1e-3;
+    lo.geometry.detector_width_m = lo.geometry.detector_height_m = detector_mm * 1e-3;
+    lo.geometry.columns = lo.geometry.rows = size;
+    if (!isocentre_arg.empty()) {
+      Vec3 iso;
+      if (!ParseMm3(isocentre_arg, &iso)) {
+        std::fprintf(stderr, "kwsim-xray: --isocentre-mm '%s': expected x,y,z in mm\n", isocentre_arg.c_str());
+        return 2;
+      }
+      lo.isocentre_W = iso;
+    }
+    lo.look = look;
+    lo.exposure = {shot_exposure_ms * 1e-3, pulse_ms * 1e-3};
+    lo.fluoro_rate_hz = fluoro_rate_hz;
+    lo.threads = threads;
+    lo.save_dir = save_dir;
+    signal(SIGINT, OnSignal);
+    signal(SIGTERM, OnSignal);
+    try {
+      dds::Participant participant({dds::DomainFromEnv(0), dds_config, "kwsim-xray"});
+      xray::LiveXray x(participant, lo);
+      std::printf("kwsim-xray: live as '%s' (%dx%d, SDD %.0f mm, SID %.0f mm, fluoroscopy %.1f /s)\n", source_id.c_str(),
+                  size, size, sdd_mm, sid_mm, fluoro_rate_hz);
+      std::fflush(stdout);
+      const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(duration_s);
+      bool seen = false;
+      uint64_t images = 0;
+      while (!g_stop && (duration_s <= 0 || std::chrono::steady_clock::now() < end)) {
+        x.Step(std::chrono::milliseconds(50));
+        const auto live_now = x.mirror().liveness();
+        if (live_now == client::Liveness::kAlive && !seen) {
+          seen = true;
+          std::printf("kwsim-xray: server up\n");
+          std::fflush(stdout);
+        }
+        if (exit_when_gone && seen && live_now == client::Liveness::kGone) break;
+        if (x.figures().images != images) {
+          images = x.figures().images;
+          const auto& c = x.counters();
+          std::printf("kwsim-xray: image %llu (shots %u, fluoroscopy frames %u, %.1f s, exposure %.2f s)\n",
+                      static_cast<unsigned long long>(images), c.shots, c.fluoro_frames, c.fluoro_time_s,
+                      c.exposure_time_s);
+          std::fflush(stdout);
+        }
+      }
+      const auto& f = x.figures();
+      std::printf("kwsim-xray: %llu images (%llu shots, %llu fluoroscopy frames, %llu requests, %llu rejected), "
+                  "render mean %.1f ms, max %.1f ms\n",
+                  static_cast<unsigned long long>(f.images), static_cast<unsigned long long>(f.shots),
+                  static_cast<unsigned long long>(f.fluoro_frames), static_cast<unsigned long long>(f.requests),
+                  static_cast<unsigned long long>(f.rejected), f.images ? f.render_ms_sum / static_cast<double>(f.images) : 0.0,
+                  f.render_ms_max);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "kwsim-xray: %s\n", e.what());
+      return 3;
+    }
+    return 0;
+  }
 
   const std::filesystem::path out_path(output);
   const bool dicom = out_path.extension() == ".dcm";

@@ -30,6 +30,7 @@ KWSIM_TOPIC(CommandReply, "kwsim/CommandReply", kCommand);
 KWSIM_TOPIC(DeviceInput, "kwsim/DeviceInput", kStateStream);
 KWSIM_TOPIC(DeviceWrench, "kwsim/DeviceWrench", kStateStream);
 KWSIM_TOPIC(HandPose, "kwsim/HandPose", kStateStream);
+KWSIM_TOPIC(XrayRequest, "kwsim/XrayRequest", kCommand);
 KWSIM_TOPIC(XrayImage, "kwsim/XrayImage", kRecentImages);
 KWSIM_TOPIC(ServerStatus, "kwsim/ServerStatus", kLatched);
 KWSIM_TOPIC(Assessment, "kwsim/Assessment", kLatched);

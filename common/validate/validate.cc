@@ -111,6 +111,10 @@ ValidationError ValidateCommand(const kwsim_Command& c) {
       }
       return std::nullopt;
     }
+    case kwsim_COMMAND_FLUORO_PEDAL:
+      if (!(c.value == 0.0 || c.value == 1.0))
+        return "Command.value: " + Str(c.value) + " for FLUORO_PEDAL, expected 1 (pressed) or 0 (released)";
+      return std::nullopt;
     case kwsim_COMMAND_RESET:
       return std::nullopt;
     case kwsim_COMMAND_LOAD_SCENARIO:

@@ -224,6 +224,9 @@ struct CommBridge::Impl {
         ++xray_requests;
         Reply(c.command_id, client, true, "");
         return;
+      case kwsim_COMMAND_FLUORO_PEDAL:  // for the X-ray clients too
+        Reply(c.command_id, client, true, "");
+        return;
       case kwsim_COMMAND_RESET:
       case kwsim_COMMAND_LOAD_SCENARIO:
       case kwsim_COMMAND_SET_PARAMETER: {
@@ -297,16 +300,31 @@ struct CommBridge::Impl {
   // the servo's command results, as soon as the servo queues them
   void ToolLoop() {
     auto& wake = servo->tool_wake();
+    // While the servo is stopped (lingering after the run) the last ToolState
+    // is repeated once a second: a client that joins then still learns where
+    // the tool and the wire in its chuck are (ToolState is volatile).
+    ToolSample last;
+    bool have_last = false;
+    auto last_published = Clock::now();
     while (!stop) {
       const uint32_t seen = wake.Current();
       ToolSample t;
       bool any = false;
       while (servo->tool_samples().TryPop(&t)) {
         any = true;
-        if (t.publish_tool) PublishTool(t);
+        if (t.publish_tool) {
+          PublishTool(t);
+          last = t;
+          have_last = true;
+          last_published = Clock::now();
+        }
         if (options.remote) PublishWrench(t);
       }
       any = DrainResults() || any;
+      if (have_last && !servo->running() && Clock::now() - last_published >= std::chrono::seconds(1)) {
+        PublishTool(last, true);
+        last_published = Clock::now();
+      }
       if (!any) wake.Wait(seen, std::chrono::milliseconds(50));
     }
   }
@@ -335,7 +353,9 @@ struct CommBridge::Impl {
     wrench_w.Write(w);
   }
 
-  void PublishTool(const ToolSample& s) {
+  // `repeat`: the last sample again while the servo is stopped (not counted
+  // in ServerStatus.toolstate_published, which counts ticks published).
+  void PublishTool(const ToolSample& s, bool repeat = false) {
     kwsim_ToolState t{};
     t.seq = s.tick;
     t.stamp_ns = NowNs();
@@ -364,7 +384,7 @@ struct CommBridge::Impl {
     t.force_limit_N = s.force_limit_N;
     t.continuous_load = s.continuous_load;
     tool_w.Write(t);
-    published.fetch_add(1, std::memory_order_relaxed);
+    if (!repeat) published.fetch_add(1, std::memory_order_relaxed);
   }
 
   // ---- communication thread: events, edits, replies, Scene, ServerStatus

@@ -42,6 +42,7 @@ struct Options {
   bool no_dds = false;
   bool print_scenario = false;
   double linger_s = 0.0;
+  double start_after_s = 0.0;
   double spin_us = 100.0;
 };
 
@@ -94,6 +95,10 @@ int main(int argc, char** argv) {
                  "real-time clock: wake this early and spin to each deadline (less jitter, more CPU)")
       ->check(CLI::Range(0.0, 900.0));
   app.add_option("--linger", o.linger_s, "keep serving DDS this long after the run (late joiners, instructors)")
+      ->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--start-after", o.start_after_s,
+                 "serve DDS (Scene, volume, commands) this long before the servo starts: clients join first, "
+                 "an X-ray client takes its shots before drilling")
       ->check(CLI::Range(0.0, 3600.0));
   app.add_flag("--print-default-scenario", o.print_scenario, "print the embedded default scenario and exit");
   CLI11_PARSE(app, argc, argv);
@@ -180,6 +185,13 @@ int main(int argc, char** argv) {
               model->scenario.source.c_str(), o.device.c_str(), o.clock.c_str(),
               duration > 0 ? (std::to_string(duration) + " s").c_str() : "until stopped");
   std::fflush(stdout);
+  if (o.start_after_s > 0 && comm) {
+    std::printf("kwsim-server: serving DDS; the servo starts in %.1f s\n", o.start_after_s);
+    std::fflush(stdout);
+    const auto start_at = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                                 std::chrono::duration<double>(o.start_after_s));
+    while (!g_stop && std::chrono::steady_clock::now() < start_at) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   const auto wall0 = std::chrono::steady_clock::now();
   servo->Start(ticks);
   if (clock == server::ClockMode::kRealtime) {

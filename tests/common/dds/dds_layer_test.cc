@@ -70,6 +70,7 @@ TEST_F(DdsLayer, EveryTopicTypeRoundTripsThroughAnotherProcess) {
   ExpectRoundTrip<kwsim_DeviceInput>(p, 18);
   ExpectRoundTrip<kwsim_DeviceWrench>(p, 19);
   ExpectRoundTrip<kwsim_HandPose>(p, 20);
+  ExpectRoundTrip<kwsim_XrayRequest>(p, 24);
   ExpectRoundTrip<kwsim_XrayImage>(p, 21);
   ExpectRoundTrip<kwsim_ServerStatus>(p, 22);
   ExpectRoundTrip<kwsim_Assessment>(p, 23);

@@ -45,9 +45,9 @@ struct Echo {
 int RunEcho(const Participant& p, double seconds) {
   std::tuple<Echo<kwsim_ToolState>, Echo<kwsim_FsmTransition>, Echo<kwsim_Scene>, Echo<kwsim_VolumeChunk>,
              Echo<kwsim_VoxelEdit>, Echo<kwsim_Command>, Echo<kwsim_CommandReply>, Echo<kwsim_DeviceInput>,
-             Echo<kwsim_DeviceWrench>, Echo<kwsim_HandPose>, Echo<kwsim_XrayImage>, Echo<kwsim_ServerStatus>,
-             Echo<kwsim_Assessment>>
-      echoes{p, p, p, p, p, p, p, p, p, p, p, p, p};
+             Echo<kwsim_DeviceWrench>, Echo<kwsim_HandPose>, Echo<kwsim_XrayRequest>, Echo<kwsim_XrayImage>,
+             Echo<kwsim_ServerStatus>, Echo<kwsim_Assessment>>
+      echoes{p, p, p, p, p, p, p, p, p, p, p, p, p, p};
   std::printf("ready\n");
   std::fflush(stdout);
   size_t total = 0;

@@ -213,24 +213,51 @@ inline std::string Describe(const kwsim_HandPose& s) {
   return Text()("set", s.marker_set)("seq", s.seq)("stamp", s.stamp_ns)("pose", s.pose)("tr", s.tracked)("res", s.residual_m).str();
 }
 
+inline kwsim_XrayGeometry GeometryOf(uint32_t k) {
+  return {1.0 + 1e-3 * k, 0.75, 0.2, 0.15, 512, 384, true, Vec(k, 8)};
+}
+inline Text& Add(Text& t, const kwsim_XrayGeometry& g) {
+  return t("sdd", g.source_detector_m)("sid", g.source_isocentre_m)("dw", g.detector_width_m)("dh", g.detector_height_m)
+      ("cols", g.columns)("rows", g.rows)("iso?", g.isocentre_given)("iso", g.isocentre_m);
+}
+
+inline void Fill(kwsim_XrayRequest* s, uint32_t k, SampleStorage*) {
+  *s = {};
+  std::snprintf(s->client_id, sizeof s->client_id, "dataset-%u", k);
+  s->request_id = 1000 + k; s->view = kwsim_XRAY_CUSTOM; s->carm_angles_rad[0] = 0.5; s->carm_angles_rad[1] = -0.25;
+  s->geometry = GeometryOf(k); s->line_integrals = true;
+}
+inline std::string Describe(const kwsim_XrayRequest& s) {
+  Text t;
+  t("client", s.client_id)("req", s.request_id)("view", s.view)("a0", s.carm_angles_rad[0])("a1", s.carm_angles_rad[1]);
+  return Add(t, s.geometry)("li", s.line_integrals).str();
+}
+
 inline void Fill(kwsim_XrayImage* s, uint32_t k, SampleStorage* st) {
   *s = {};
   std::snprintf(s->source_id, sizeof s->source_id, "xray-%u", k);
-  s->shot_id = k; s->request_command_id = 77; s->sim_time_s = 12.5;
-  s->carm = {kwsim_XRAY_LATERAL, Vec(k, 1), Vec(k, 2), {1, 0, 0}, {0, 1, 0}, 2e-4};
-  s->width = 256; s->height = 256;
+  std::snprintf(s->requester_id, sizeof s->requester_id, "dataset-%u", k + 1);
+  s->mode = kwsim_XRAY_MODE_REQUEST; s->image_seq = k; s->request_id = 77; s->session_id = 0x1234567890abull + k;
+  s->attempt_id = 3; s->sim_time_s = 12.5; s->volume_edit_seq = 40 + k; s->volume_hash = 0xfeedbeefcafeull; s->wires = 2;
+  s->carm = {kwsim_XRAY_LATERAL, 1.5707963267948966, 0.125, GeometryOf(k), Vec(k, 1), Vec(k, 2), {1, 0, 0}, {0, 1, 0}, 2e-4};
+  s->width = 256; s->height = 256; s->bits = 16; s->inverted = false;
   st->bytes.resize(256 * 256);
   for (size_t i = 0; i < st->bytes.size(); ++i) st->bytes[i] = static_cast<uint8_t>((i / 256 + i % 256 + k) & 0xff);
-  s->pixels = {static_cast<uint32_t>(st->bytes.size()), static_cast<uint32_t>(st->bytes.size()), st->bytes.data(), false};
-  s->shots_total = 4; s->dose_area_product_Gycm2 = 0.02;
+  s->png = {static_cast<uint32_t>(st->bytes.size()), static_cast<uint32_t>(st->bytes.size()), st->bytes.data(), false};
+  s->render_ms = 61.5; s->shots_total = 4; s->fluoro_frames_total = 150; s->fluoro_time_s = 10.25; s->exposure_time_s = 1.7;
 }
 inline std::string Describe(const kwsim_XrayImage& s) {
   uint64_t sum = 0;
-  for (uint32_t i = 0; i < s.pixels._length; ++i) sum = sum * 131 + s.pixels._buffer[i];
-  return Text()("src", s.source_id)("shot", s.shot_id)("req", s.request_command_id)("t", s.sim_time_s)("view", s.carm.view)
-      ("S", s.carm.source_m)("D", s.carm.detector_center_m)("u", s.carm.detector_u)("px", s.carm.pixel_spacing_m)
-      ("w", s.width)("h", s.height)("len", s.pixels._length)("sum", sum)("shots", s.shots_total)("dap", s.dose_area_product_Gycm2)
-      .str();
+  for (uint32_t i = 0; i < s.png._length; ++i) sum = sum * 131 + s.png._buffer[i];
+  Text t;
+  t("src", s.source_id)("req_by", s.requester_id)("mode", s.mode)("seq", s.image_seq)("req", s.request_id)
+      ("session", s.session_id)("attempt", s.attempt_id)("t", s.sim_time_s)("edit", s.volume_edit_seq)("hash", s.volume_hash)
+      ("wires", s.wires)("view", s.carm.view)("a0", s.carm.primary_angle_rad)("a1", s.carm.secondary_angle_rad);
+  Add(t, s.carm.geometry)("S", s.carm.source_m)("D", s.carm.detector_center_m)("u", s.carm.detector_u)("v", s.carm.detector_v)
+      ("px", s.carm.pixel_spacing_m)("w", s.width)("h", s.height)("bits", s.bits)("inv", s.inverted)("len", s.png._length)
+      ("sum", sum)("ms", s.render_ms)("shots", s.shots_total)("frames", s.fluoro_frames_total)("fluoro", s.fluoro_time_s)
+      ("exp", s.exposure_time_s);
+  return t.str();
 }
 
 inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {

@@ -43,7 +43,7 @@ void ExpectRejected(const ValidationError& e, std::initializer_list<const char*>
 
 TEST(ValidateCommand, AcceptsEveryWellFormedKind) {
   for (auto kind : {kwsim_COMMAND_SELECT_WIRE, kwsim_COMMAND_ALIGN_WIRE, kwsim_COMMAND_XRAY_SHOT, kwsim_COMMAND_RESET,
-                    kwsim_COMMAND_LOAD_SCENARIO}) {
+                    kwsim_COMMAND_LOAD_SCENARIO, kwsim_COMMAND_FLUORO_PEDAL}) {
     EXPECT_FALSE(ValidateCommand(GoodCommand(kind)).has_value()) << *ValidateCommand(GoodCommand(kind));
   }
   auto c = GoodCommand(kwsim_COMMAND_SET_PARAMETER);
@@ -89,6 +89,9 @@ TEST(ValidateCommand, RejectsBadWireAndXrayFields) {
   c.xray_view = kwsim_XRAY_CUSTOM;
   c.carm_angles_rad[0] = 4.0;
   ExpectRejected(ValidateCommand(c), {"Command.carm_angles_rad[0]", "4"});
+  c = GoodCommand(kwsim_COMMAND_FLUORO_PEDAL);
+  c.value = 0.5;
+  ExpectRejected(ValidateCommand(c), {"Command.value", "0.5", "FLUORO_PEDAL"});
   c = GoodCommand(kwsim_COMMAND_LOAD_SCENARIO);
   c.text[0] = '\0';
   ExpectRejected(ValidateCommand(c), {"Command.text", "empty"});
