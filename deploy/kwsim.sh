@@ -91,22 +91,40 @@ cmd_demo() {
   log "demo: kwsim-observe watching (out/observe.jsonl)"
   "$BUILD/bin/kwsim-observe" --json --exit-when-gone --duration 600 >"$ROOT/out/observe.jsonl" &
   local observe=$!
+  log "demo: kwsim-xray live, shots saved in out/ as PNG and DICOM"
+  "$BUILD/bin/kwsim-xray" --live --save-dir "$ROOT/out" --exit-when-gone --duration 600 >"$ROOT/out/xray.log" 2>&1 &
+  local xray=$!
   log "demo: the default scenario (embedded hand phantom, scripted operator) on kwsim-server, virtual clock, DDS on loopback"
   local status=0
-  # --linger 2: the observer gets the final volume and status before the server stops.
-  "$BUILD/bin/kwsim-server" --scenario default --device sim --clock virtual --progress --linger 2 \
-    --summary-json "$ROOT/out/summary.json" "$@" || status=$?
-  # The observer exits when it sees the server stop (code 1 by --exit-when-gone).
+  # --start-after 8: the clients join and the X-ray client takes its shots
+  # of the intact hand before the servo starts; --linger 10: the shots after
+  # the drilling, and the observer gets the final volume and status.
+  "$BUILD/bin/kwsim-server" --scenario default --device sim --clock virtual --start-after 8 --linger 10 \
+    --summary-json "$ROOT/out/summary.json" "$@" >"$ROOT/out/server.log" 2>&1 &
+  local server=$!
+  local cmd=("$BUILD/bin/kwsim-command" --timeout 30)
+  for view in ap lateral; do
+    "${cmd[@]}" xray-shot --view "$view" --label "xray-before-$view" >&2 || status=$?
+  done
+  # The scripted procedure runs as fast as the CPU allows; then the server lingers.
+  local waited=0
+  until grep -q "run done" "$ROOT/out/server.log" 2>/dev/null || ! kill -0 "$server" 2>/dev/null || [ $waited -ge 1200 ]; do
+    sleep 0.5; waited=$((waited + 1))
+  done
+  for view in ap lateral; do
+    "${cmd[@]}" xray-shot --view "$view" --label "xray-after-$view" >&2 || status=$?
+  done
+  "${cmd[@]}" fluoro --seconds 1 >&2 || status=$?
+  wait "$server" || status=$?
+  sed -e 's/^/  /' "$ROOT/out/server.log" >&2
+  # The observer and the X-ray client exit when they see the server stop.
   wait "$observe" || true
+  wait "$xray" || true
   local verified=no
   grep -q '"event":"exit".*"volume_verified":true' "$ROOT/out/observe.jsonl" && verified=yes
   log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
-  # kwsim-xray's batch mode: AP and lateral radiographs of the phantom (the
-  # live client's shots of the drilled hand are still to come).
-  for pose in ap lateral; do
-    "$BUILD/bin/kwsim-xray" --volume default --pose "$pose" --size 512 -o "$ROOT/out/xray-$pose.png" >&2 || status=$?
-  done
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-ap.png, xray-lateral.png: the phantom's radiographs)"
+  log "demo: $(tail -n 1 "$ROOT/out/xray.log")"
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; server.log, xray.log)"
   return $status
 }
 

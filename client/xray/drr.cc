@@ -86,8 +86,26 @@ double CylinderChord_m(const WireCylinder& c, const Vec3& p0, const Vec3& p1) {
   return t1 > t0 ? (t1 - t0) * d.norm() : 0.0;
 }
 
+std::vector<float> UniformBrickMu(const volume::Volume& vol, const std::array<float, 65536>& mu) {
+  std::vector<float> out(static_cast<size_t>(vol.brick_count()), 0.0f);  // unstored: air
+  for (int32_t id = 0; id < vol.brick_count(); ++id) {
+    const volume::Voxel* d = vol.BrickData(id);
+    if (d == nullptr) continue;
+    const volume::Voxel v0 = d[0];
+    int k = 1;
+    while (k < volume::kBrickVoxels && d[k] == v0) ++k;
+    out[static_cast<size_t>(id)] = k == volume::kBrickVoxels ? mu[v0] : -1.0f;
+  }
+  return out;
+}
+
 double LineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wires, const AttenuationModel& model,
                     const std::array<float, 65536>& mu, const Vec3& from_W, const Vec3& to_W) {
+  return LineIntegral(vol, wires, model, mu, nullptr, from_W, to_W);
+}
+
+double LineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wires, const AttenuationModel& model,
+                    const std::array<float, 65536>& mu, const float* brick_mu, const Vec3& from_W, const Vec3& to_W) {
   double sum = 0.0;
   const double h = vol.voxel_size_m();
   // In the grid's index space: voxel (i, j, k) is [i, i+1) × ... (V / h).
@@ -130,15 +148,18 @@ double LineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wir
       const Eigen::Vector3i brick = ijk / volume::kBrickEdge;
       const int32_t id = brick.x() + nb.x() * (brick.y() + nb.y() * brick.z());
       const volume::Voxel* data = vol.BrickData(id);
-      if (data == nullptr) {
-        // All air: step voxel by voxel would cost 8 per brick; jump to the
-        // brick's exit instead (its faces are voxel faces).
+      const float uniform_mu = data == nullptr ? 0.0f : brick_mu ? brick_mu[id] : -1.0f;
+      if (uniform_mu >= 0.0f) {
+        // All air, or one value throughout: stepping voxel by voxel would
+        // cost 8-24 steps per brick; the chord to the brick's exit (its faces
+        // are voxel faces) times that μ is the same sum, exactly.
         double t_exit = t1;
         for (int k = 0; k < 3; ++k) {
           if (step[k] == 0) continue;
           const int face = step[k] > 0 ? (brick[k] + 1) * volume::kBrickEdge : brick[k] * volume::kBrickEdge;
           t_exit = std::min(t_exit, (face - p[k]) / d[k]);
         }
+        sum += static_cast<double>(uniform_mu) * (std::min(t_exit, t1) - t) * len_per_t;
         if (t_exit >= t1) break;
         t = t_exit;
         const double tn = t + 1e-9;
@@ -199,12 +220,14 @@ LineIntegralImage RenderLineIntegrals(const Projector& pr, const volume::Volume&
   img.rows = pr.rows;
   img.value.assign(static_cast<size_t>(pr.columns) * static_cast<size_t>(pr.rows), 0.0f);
   const auto mu = std::make_unique<std::array<float, 65536>>(MuTable(model));
+  const std::vector<float> brick_mu = UniformBrickMu(vol, *mu);
   const int n = std::clamp(threads, 1, 64);
   auto rows = [&](int worker) {
     for (int j = worker; j < pr.rows; j += n)
       for (int i = 0; i < pr.columns; ++i)
         img.value[static_cast<size_t>(j) * static_cast<size_t>(pr.columns) + static_cast<size_t>(i)] =
-            static_cast<float>(LineIntegral(vol, wires, model, *mu, pr.source_W, pr.DetectorPoint_W(i + 0.5, j + 0.5)));
+            static_cast<float>(
+                LineIntegral(vol, wires, model, *mu, brick_mu.data(), pr.source_W, pr.DetectorPoint_W(i + 0.5, j + 0.5)));
   };
   std::vector<std::thread> pool;
   for (int w = 1; w < n; ++w) pool.emplace_back(rows, w);

@@ -56,6 +56,13 @@ struct LineIntegralImage {
 double LineIntegral(const volume::Volume& volume, std::span<const WireCylinder> wires, const AttenuationModel& model,
                     const std::array<float, 65536>& mu_table, const Vec3& from_W, const Vec3& to_W);
 
+// The same, crossing in one step every brick whose voxels all have one
+// value: brick_mu[id] is that μ (0 for an unstored, all-air brick), or < 0
+// for a brick with more than one value (UniformBrickMu).
+double LineIntegral(const volume::Volume& volume, std::span<const WireCylinder> wires, const AttenuationModel& model,
+                    const std::array<float, 65536>& mu_table, const float* brick_mu, const Vec3& from_W, const Vec3& to_W);
+std::vector<float> UniformBrickMu(const volume::Volume& volume, const std::array<float, 65536>& mu_table);
+
 // μ for every voxel value (a 256 KB table looked up per voxel).
 std::array<float, 65536> MuTable(const AttenuationModel& model);
 

@@ -124,6 +124,34 @@ TEST(Drr, ABallGivesTheAnalyticChordsWithinOnePercent) {
   EXPECT_EQ(LineIntegral(vol, {}, m, table, c + Vec3(0.0205, 0, -0.05), c + Vec3(0.0205, 0, 0.05)), 0.0);
 }
 
+TEST(Drr, CrossingUniformBricksInOneStepGivesTheVoxelByVoxelSum) {
+  // A 20 mm ball: its inside is bricks of one value, its rim mixed ones.
+  const double R = 20e-3;
+  const volume::Volume vol = Ball(R, volume::MakeVoxel(volume::Tissue::kCortical, 1.9));
+  const AttenuationModel m;
+  const auto table = MuTable(m);
+  const std::vector<float> brick_mu = UniformBrickMu(vol, table);
+  int uniform = 0, mixed = 0;
+  for (float b : brick_mu) {
+    if (b > 0.0f) ++uniform;  // stored, one value (0: air, unstored)
+    if (b < 0.0f) ++mixed;
+  }
+  const Vec3 c = 0.5 * vol.extent_m();
+  double worst = 0.0;
+  for (int k = 0; k < 50; ++k) {
+    const Vec3 dir = Vec3(0.07 * std::sin(k), 0.05 * std::cos(3 * k), 1.0).normalized();
+    const Vec3 off = dir.cross(Vec3::UnitX()).normalized() * (0.4e-3 * k);
+    const double slow = LineIntegral(vol, {}, m, table, nullptr, c + off - 0.05 * dir, c + off + 0.05 * dir);
+    const double fast = LineIntegral(vol, {}, m, table, brick_mu.data(), c + off - 0.05 * dir, c + off + 0.05 * dir);
+    worst = std::max(worst, std::abs(fast - slow));
+    EXPECT_NEAR(fast, slow, 1e-9 * std::max(1.0, slow)) << k;
+  }
+  std::printf("[drr] one step per uniform brick: %d uniform and %d mixed stored bricks, 50 rays, worst difference %.2e\n",
+              uniform, mixed, worst);
+  EXPECT_GT(uniform, 10);
+  EXPECT_GT(mixed, 10);
+}
+
 TEST(Drr, ASteelCylinderGivesItsChordTimesSteelLessWhatItDisplaces) {
   const AttenuationModel m;
   const auto table = MuTable(m);
