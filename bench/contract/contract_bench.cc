@@ -8,6 +8,8 @@
 //   3. Remote-device loop: DeviceInput at 1 kHz from here, DeviceWrench back,
 //      latency = now - echoed input_stamp_ns; target from ddsperf's round
 //      trip for a sample of about the DeviceInput size.
+//   4. Fluoroscopy: kwsim-xray --live with the pedal held while the server
+//      drills, images per second beside the servo's period p99.
 //   kwsim-bench-contract [--seconds 10] [--commands 1000] [--quick]
 // Every phase runs its own server on its own DDS domain (KWSIM_DOMAIN if
 // set, else one derived from the pid), all children are bounded by their
@@ -620,6 +622,115 @@ bool PhaseRemote(const Ctx& c, double seconds) {
   return ok;
 }
 
+// Pulsed fluoroscopy (kwsim-xray --live, 512 x 512 on the default phantom,
+// 15 /s asked) while the server drills in real time (the scripted
+// operator's Axis-locked cut runs from about 22 s to 58 s of its time): the
+// images per second, and the servo's period p99 (ServerStatus, per 1 s
+// window) over a window without the X-ray client rendering and one with it.
+bool PhaseFluoroscopy(const Ctx& c, double seconds) {
+  using kwsim::client::CommandClient;
+  const std::string tag = "fluoro";
+  const unsigned domain = c.Domain(4);
+  const std::string xray_exe = ExeDir() + "kwsim-xray";
+  if (access(xray_exe.c_str(), X_OK) != 0) {
+    std::fprintf(stderr, "kwsim-bench-contract: %s not found: fluoroscopy figures skipped\n", xray_exe.c_str());
+    return false;
+  }
+  const pid_t server = Spawn({c.server, "--scenario", "default", "--device", "sim", "--clock", "realtime", "--duration", "70"},
+                             c.Path(tag + "-server.out"), c.Path(tag + "-server.err"));
+  if (!c.Ready(tag, server)) {
+    Stop(server);
+    return false;
+  }
+  const pid_t xray = Spawn({xray_exe, "--live", "--source-id", "bench-xray"}, c.Path(tag + "-xray.out"), c.Path(tag + "-xray.err"));
+  bool ok = false;
+  {
+    kwsim::dds::Participant p({domain, "", "bench-contract"});
+    CommandClient client(p, "kwsim-bench-contract-" + std::to_string(getpid()));
+    kwsim::dds::Reader<kwsim_XrayImage> images(p);
+    kwsim::dds::Reader<kwsim_ServerStatus> status(p);
+    const bool matched = kwsim::dds::PollUntil(
+        [&] { return client.ServerMatched() && client.MatchedCommandReaders() >= 2 && images.MatchedWriters() >= 1; },
+        std::chrono::seconds(30));
+    double sim_s = 0.0;
+    std::vector<double> p99_idle, p99_fluoro;
+    uint64_t overruns_at = 0, overruns_idle = 0, overruns_fluoro = 0;
+    auto take_status = [&](std::vector<double>* into) {
+      status.TakeEach([&](const kwsim_ServerStatus& st, const kwsim::dds::SampleInfo&) {
+        sim_s = st.sim_time_s;
+        if (into && st.stats_window_s > 0) into->push_back(st.period_error_p99_us);
+        overruns_at = st.overruns;
+      });
+    };
+    // One shot first: the client has the whole volume once it answers.
+    bool shot = false;
+    if (matched) {
+      const auto out = client.Send(CommandClient::XrayShot(kwsim_XRAY_AP), std::chrono::seconds(10));
+      const uint64_t end = NowNs() + 60'000'000'000ull;
+      while (out.reply && !shot && NowNs() < end && !g_stop)
+        images.WaitTakeEach([&](const kwsim_XrayImage& m, const kwsim::dds::SampleInfo&) {
+          shot = shot || (m.mode == kwsim_XRAY_MODE_SHOT && m.request_id == out.reply->command_id);
+        }, std::chrono::milliseconds(100));
+    }
+    if (!matched || !shot) {
+      std::fprintf(stderr, "kwsim-bench-contract: fluoroscopy: the X-ray client did not answer a shot:\n%s%s\n",
+                   Tail(c.Path(tag + "-xray.out")).c_str(), Tail(c.Path(tag + "-xray.err")).c_str());
+    } else {
+      while (sim_s < 24.0 && !g_stop) {  // into the cut
+        take_status(nullptr);
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      take_status(nullptr);
+      const uint64_t idle_from = overruns_at;
+      const uint64_t idle_end = NowNs() + static_cast<uint64_t>(seconds * 1e9);
+      while (NowNs() < idle_end && !g_stop) {
+        take_status(&p99_idle);
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      overruns_idle = overruns_at - idle_from;
+      images.TakeEach([](const kwsim_XrayImage&, const kwsim::dds::SampleInfo&) {});
+      const uint64_t fluoro_from = overruns_at;
+      const uint64_t t0 = NowNs(), fluoro_end = t0 + static_cast<uint64_t>(seconds * 1e9);
+      uint64_t frames = 0;
+      double render_ms = 0.0;
+      uint64_t next_press = 0;
+      while (NowNs() < fluoro_end && !g_stop) {
+        if (NowNs() >= next_press) {
+          client.Post(CommandClient::FluoroPedal(true));
+          next_press = NowNs() + 500'000'000ull;
+        }
+        images.WaitTakeEach([&](const kwsim_XrayImage& m, const kwsim::dds::SampleInfo&) {
+          if (m.mode != kwsim_XRAY_MODE_FLUORO) return;
+          ++frames;
+          render_ms += m.render_ms;
+        }, std::chrono::milliseconds(20));
+        take_status(&p99_fluoro);
+      }
+      const double held_s = static_cast<double>(NowNs() - t0) * 1e-9;
+      client.Send(CommandClient::FluoroPedal(false), std::chrono::seconds(5));
+      overruns_fluoro = overruns_at - fluoro_from;
+      const double during_s = sim_s;
+      if (frames > 0 && !p99_idle.empty() && !p99_fluoro.empty()) {
+        const double idle = Quantile(p99_idle, 0.5), busy = Quantile(p99_fluoro, 0.5);
+        std::fprintf(stderr, "kwsim-bench-contract: fluoroscopy %llu frames in %.1f s (render mean %.1f ms) while the server "
+                     "drilled (sim time to %.1f s); servo p99 median %.0f us without, %.0f us with; overruns %llu / %llu\n",
+                     static_cast<unsigned long long>(frames), held_s, render_ms / static_cast<double>(frames), during_s, idle,
+                     busy, static_cast<unsigned long long>(overruns_idle), static_cast<unsigned long long>(overruns_fluoro));
+        Report(kBench, "fluoro_images_per_s", static_cast<double>(frames) / held_s, "1/s", ">=15");
+        Report(kBench, "fluoro_render_ms_mean", render_ms / static_cast<double>(frames), "ms", "<=66");
+        Report(kBench, "servo_p99_without_fluoro", idle, "us");
+        Report(kBench, "servo_p99_with_fluoro", busy, "us", "<=" + Num(std::max(1.5 * idle, idle + 50.0)));
+        Report(kBench, "servo_overruns_without_fluoro", static_cast<double>(overruns_idle), "count");
+        Report(kBench, "servo_overruns_with_fluoro", static_cast<double>(overruns_fluoro), "count");
+        ok = true;
+      }
+    }
+  }
+  Stop(xray);
+  Stop(server);
+  return ok;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -652,15 +763,16 @@ int main(int argc, char** argv) {
     if (std::getenv("KWSIM_DOMAIN") && *std::getenv("KWSIM_DOMAIN")) {
       c.env_domain = kwsim::dds::DomainFromEnv(0);
     } else {
-      c.domain_base = 10 + static_cast<int>(getpid() % 50) * 4;  // phases use base + 0..3: 10..209
+      c.domain_base = 10 + static_cast<int>(getpid() % 40) * 5;  // phases use base + 0..4: 10..209
     }
     if (!WriteScenario(&c)) throw std::runtime_error("cannot write the 0.5 mm scenario to " + c.dir.string());
 
     const bool delivery = PhaseDelivery(c, seconds, std::min(seconds, 3.0));
     const bool cmds = !g_stop && PhaseCommands(c, commands);
     const bool remote = !g_stop && PhaseRemote(c, seconds);
+    const bool fluoro = !g_stop && PhaseFluoroscopy(c, std::max(4.0, seconds));
     if (g_stop) std::fprintf(stderr, "kwsim-bench-contract: interrupted\n");
-    rc = delivery && cmds && remote && !g_stop ? 0 : 1;
+    rc = delivery && cmds && remote && fluoro && !g_stop ? 0 : 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "kwsim-bench-contract: %s\n", e.what());
     rc = 1;
