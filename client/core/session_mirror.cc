@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "common/dds/endpoint.h"
+#include "common/validate/validate.h"
 
 namespace kwsim::client {
 namespace {
@@ -35,7 +36,9 @@ struct SessionMirror::Readers {
         // decodes the whole volume) is not overwritten (docs/protocol.md).
         tool(p, dds::TopicTraits<kwsim_ToolState>::kProfile, dds::TopicTraits<kwsim_ToolState>::kName,
              {.history_depth = 1024, .liveliness_lease_ns = 0}),
+        hand(p),
         waitset(p) {
+    waitset.Attach(hand);
     waitset.Attach(scene);
     waitset.Attach(chunk);
     waitset.Attach(edit);
@@ -49,6 +52,7 @@ struct SessionMirror::Readers {
   dds::Reader<kwsim_FsmTransition> fsm;
   dds::Reader<kwsim_ServerStatus> status;
   dds::Reader<kwsim_ToolState> tool;
+  dds::Reader<kwsim_HandPose> hand;
   dds::WaitSet waitset;
   // Samples that wait for their Scene (after the server was gone).
   std::vector<kwsim_FsmTransition> held_transitions;
@@ -119,9 +123,33 @@ MirrorChanges SessionMirror::Poll(std::chrono::milliseconds timeout) {
     ch.status = true;
   });
   r.tool.TakeEach([&](const kwsim_ToolState& t, const dds::SampleInfo&) { OnTool(t, &ch); });
+  // The tracked hand, as the server takes it (docs/protocol.md, HandPose):
+  // the volume frame in world is HandPose.pose ∘ X_HV.
+  r.hand.TakeEach([&](const kwsim_HandPose& h, const dds::SampleInfo&) {
+    if (ValidateHandPose(h) || !h.tracked) return;
+    hand_pose_ = FromIdl(h.pose);
+    ch.hand_moved = true;
+  });
+  if (ch.hand_moved || ch.scene) ApplyHandPose();
   CheckHash(&ch);
   UpdateLiveness(&ch);
   return ch;
+}
+
+Pose SessionMirror::X_W_hand() const {
+  if (hand_pose_) return *hand_pose_;
+  return scene_ ? scene_->X_W_hand : Pose{};
+}
+
+Vec3 SessionMirror::ToCurrentWorld(const Vec3& p_W) const {
+  if (!scene_ || !hand_pose_) return p_W;
+  return (*hand_pose_ * scene_->X_W_hand.Inverse()).Apply(p_W);
+}
+
+void SessionMirror::ApplyHandPose() {
+  if (!scene_ || !volume_ || !hand_pose_) return;
+  const Pose X_HV = scene_->X_W_hand.Inverse() * scene_->X_WV;
+  volume_->set_X_WV(*hand_pose_ * X_HV);
 }
 
 void SessionMirror::UpdateLiveness(MirrorChanges* ch) {

@@ -6,6 +6,7 @@
 //   whole volume's content hash checked against VoxelEdit and ServerStatus,
 // - the FsmTransition history in seq order (every attempt),
 // - the latest and recent ToolState, and ServerStatus,
+// - the tracked hand (HandPose): the volume's pose follows it,
 // - server liveness: gone within ~0.5 s (ServerStatus' liveliness lease),
 //   at once when it stops cleanly (ServerStatus.stopping), back again, and a
 //   new session (server restart) rebuilt from scratch.
@@ -113,9 +114,10 @@ struct MirrorChanges {
   size_t tool_samples = 0;
   bool volume_verified = false;  // the hash matched the server's just now
   bool volume_mismatch = false;  // the hash differed where it must match
+  bool hand_moved = false;       // a valid tracked HandPose: the volume follows it
   bool any() const {
     return server_up || server_gone || new_session || new_attempt || scene || !changed_bricks.empty() ||
-           new_transitions > 0 || status || tool_samples > 0 || volume_verified || volume_mismatch;
+           new_transitions > 0 || status || tool_samples > 0 || volume_verified || volume_mismatch || hand_moved;
   }
 };
 
@@ -173,6 +175,12 @@ class SessionMirror {
   // Samples whose tick is not a multiple of ServerStatus.toolstate_every_ticks.
   uint64_t tool_off_grid() const { return tool_off_grid_; }
   const std::optional<kwsim_ServerStatus>& status() const { return status_; }
+  // The hand in world now: the newest valid tracked HandPose (the volume()
+  // follows it), else the Scene's hand pose.
+  Pose X_W_hand() const;
+  // A point the Scene gives in world (placed wires, the plan) where it is
+  // now: it moves with the hand (fixed in H).
+  Vec3 ToCurrentWorld(const Vec3& p_W) const;
 
  private:
   struct Readers;
@@ -197,6 +205,7 @@ class SessionMirror {
   void CheckHash(MirrorChanges* ch);
   void Compare(uint64_t edit_seq, uint64_t server_hash, MirrorChanges* ch);
   void UpdateLiveness(MirrorChanges* ch);
+  void ApplyHandPose();
 
   MirrorOptions options_;
   std::unique_ptr<Readers> readers_;
@@ -226,6 +235,7 @@ class SessionMirror {
   uint64_t tool_missed_ = 0;
   uint64_t tool_off_grid_ = 0;
   std::optional<kwsim_ServerStatus> status_;
+  std::optional<Pose> hand_pose_;  // newest valid tracked HandPose
 };
 
 const char* ToString(kwsim_DrillState s);

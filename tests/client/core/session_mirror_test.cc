@@ -14,6 +14,8 @@
 
 #include "client/core/command_client.h"
 #include "client/core/session_mirror.h"
+#include "common/dds/endpoint.h"
+#include "common/dds/topics.h"
 #include "tests/server/app/server_fixture.h"
 #include "tests/support/subprocess.h"
 
@@ -193,6 +195,52 @@ TEST_F(SessionMirrorE2E, AKilledServerIsGoneWithinOneSecondAndARestartIsANewSess
   EXPECT_EQ(m.transitions().front().seq, 1u);
   again->Kill(SIGTERM);
   EXPECT_EQ(again->Wait(20s), 0);
+}
+
+}  // namespace
+}  // namespace kwsim
+
+namespace kwsim {
+namespace {
+
+TEST_F(SessionMirrorE2E, TheVolumeFollowsATrackedHandPoseAndIgnoresUntrackedOrMalformedOnes) {
+  auto server = Server({"--clock", "virtual", "--linger", "60"});
+  ASSERT_TRUE(server->WaitForLine("serving DDS", 60s));
+  dds::Participant p({domain_, "", "tracker"});
+  client::SessionMirror m(p);
+  dds::Writer<kwsim_HandPose> hand_w(p);
+  ASSERT_TRUE(PollUntil(m, [&] { return m.scene() && m.volume(); }, 20s));
+  const Pose X_WH0 = m.scene()->X_W_hand, X_WV0 = m.scene()->X_WV;
+  EXPECT_EQ(m.X_W_hand().p_m, X_WH0.p_m);
+  // The hand moved 10 mm along x and turned 90° about its z (by hand: a
+  // point of H at (1, 0, 0) is then at (0, 1, 0) + the new origin).
+  kwsim_HandPose h{};
+  std::snprintf(h.marker_set, sizeof h.marker_set, "hand");
+  h.tracked = true;
+  h.residual_m = 1e-4;
+  const Vec3 origin = X_WH0.p_m + Vec3(0.01, 0, 0);
+  h.pose = {{origin.x(), origin.y(), origin.z()}, {std::sqrt(0.5), 0, 0, std::sqrt(0.5)}};  // w, x, y, z
+  ASSERT_TRUE(hand_w.WaitForReaders(2, 20s));  // the server's and the mirror's
+  hand_w.Write(h);
+  ASSERT_TRUE(PollUntil(m, [&] { return (m.X_W_hand().p_m - origin).norm() < 1e-12; }, 10s));
+  // The volume keeps its place in the hand: X_WV = X_WH · X_HV.
+  const Pose X_HV = X_WH0.Inverse() * X_WV0;
+  const Vec3 corner_H = X_HV.Apply(Vec3(0.02, 0.0, 0.0));
+  const Vec3 want = origin + Vec3(-corner_H.y(), corner_H.x(), corner_H.z());  // Rot(z, 90°) of the hand-frame point
+  EXPECT_LT((m.volume()->ToWorld(Vec3(0.02, 0.0, 0.0)) - want).norm(), 1e-9);
+  const Vec3 plan_H = X_WH0.Inverse().Apply(m.scene()->plan.target_m);
+  EXPECT_LT((m.ToCurrentWorld(m.scene()->plan.target_m) - (origin + Vec3(-plan_H.y(), plan_H.x(), plan_H.z()))).norm(), 1e-9);
+  // Untracked, or not a rotation: ignored.
+  h.tracked = false;
+  h.pose.position_m.x += 0.05;
+  hand_w.Write(h);
+  h.tracked = true;
+  h.pose.orientation = {2.0, 0, 0, 0};
+  hand_w.Write(h);
+  for (auto end = std::chrono::steady_clock::now() + 1s; std::chrono::steady_clock::now() < end;) m.Poll(50ms);
+  EXPECT_LT((m.X_W_hand().p_m - origin).norm(), 1e-12);
+  server->Kill(SIGTERM);
+  EXPECT_EQ(server->Wait(20s), 0);
 }
 
 }  // namespace
