@@ -2,7 +2,7 @@
 # exact voxel traversal, the fluoroscopy look, DICOM files); kwsim-xray: the program.
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(GDCM REQUIRED CONFIG)
-add_library(kwsim_xray STATIC carm.cc drr.cc look.cc dicom.cc)
+add_library(kwsim_xray STATIC carm.cc drr.cc frame_cache.cc look.cc dicom.cc)
 # The live client on DDS (through the client library).
 add_library(kwsim_xray_live STATIC live.cc)
 target_link_libraries(kwsim_xray_live PUBLIC kwsim_xray kwsim_client_core kwsim_validate opencv_imgcodecs PRIVATE kwsim_warnings)

@@ -1,6 +1,7 @@
 #include "client/xray/drr.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -26,6 +27,208 @@ bool ClipToBox(const Vec3& p, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
   *t0 = a;
   *t1 = b;
   return true;
+}
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kEdge = volume::kBrickEdge;
+static_assert(kEdge == 8, "runs are 8-bit column masks");
+constexpr int kVoxelStride[3] = {1, kEdge, kEdge * kEdge};  // BrickVoxelOffset
+
+// The two axes other than `a`, in increasing order.
+constexpr int OtherB(int a) { return a == 0 ? 1 : 0; }
+constexpr int OtherC(int a) { return a == 2 ? 1 : 2; }
+
+// DrrIndex::columns of one brick along axis A (64 words into `out`); true
+// (and nothing written) when the brick has one value.
+template <int A>
+bool BrickColumns(const volume::Voxel* d, uint64_t* out) {
+  constexpr int B = OtherB(A), C = OtherC(A);
+  constexpr int sa = kVoxelStride[A], sb = kVoxelStride[B], sc = kVoxelStride[C];
+  uint8_t m[kEdge * kEdge] = {};
+  for (int k = 0; k + 1 < kEdge; ++k)
+    for (int c = 0; c < kEdge; ++c)
+      for (int b = 0; b < kEdge; ++b) {
+        const int o = b * sb + c * sc + k * sa;
+        m[b + kEdge * c] = static_cast<uint8_t>(m[b + kEdge * c] | ((d[o] != d[o + sa]) << k));
+      }
+  uint8_t any = 0;
+  bool flat = true;  // the first voxel of every column alike
+  for (int c = 0; c < kEdge; ++c)
+    for (int b = 0; b < kEdge; ++b) {
+      any = static_cast<uint8_t>(any | m[b + kEdge * c]);
+      flat &= d[b * sb + c * sc] == d[0];
+    }
+  if (any == 0 && flat) return true;
+  for (int c = 0; c < kEdge; ++c)
+    for (int b = 0; b < kEdge; ++b) {
+      const int o = b * sb + c * sc;
+      out[b + kEdge * c] = uint64_t{m[b + kEdge * c]} | uint64_t{d[o]} << 16 | uint64_t{d[o + (kEdge - 1) * sa]} << 32;
+    }
+  return false;
+}
+
+// floor(x) for x > -8 (the callers clamp the result to a range at or above
+// -1): a truncation, without a call.
+inline int FloorNear(double x) { return static_cast<int>(x + 8.0) - 8; }
+
+// Σ μ Δt over one column of a mixed brick (`word`: its DrrIndex::columns
+// word), from t to te (t <= te), starting in voxel ia of the column. qa: the
+// ray's origin along the main axis in the brick's voxel units, base: the
+// column's first voxel in the brick's data.
+inline double ColumnSum(const volume::Volume& vol, int32_t id, uint64_t word, int base, int stride_a, const float* mu,
+                        double qa, double inv_da, bool up, int ia, double t, double te) {
+  const unsigned runs = static_cast<unsigned>(word & 0xFFu);
+  // μ of voxel ia: the first and last runs' are in the word, others in the brick.
+  auto mu_at = [&](int i) {
+    const volume::Voxel v = (runs & ((1u << i) - 1u)) == 0 ? static_cast<volume::Voxel>(word >> 16)
+                            : (runs >> i) == 0             ? static_cast<volume::Voxel>(word >> 32)
+                                                           : vol.BrickData(id)[base + i * stride_a];
+    return static_cast<double>(mu[v]);
+  };
+  double sum = 0.0;
+  if (up) {
+    while (true) {
+      const double m = mu_at(ia);
+      const unsigned rest = runs >> ia;
+      if (rest == 0) return sum + m * (te - t);  // the column's last run
+      const int e = ia + std::countr_zero(rest);  // the run ends with voxel e
+      const double t_end = (e + 1 - qa) * inv_da;
+      if (t_end >= te) return sum + m * (te - t);
+      sum += m * (t_end - t);
+      t = t_end;
+      ia = e + 1;
+    }
+  }
+  while (true) {
+    const double m = mu_at(ia);
+    const unsigned below = runs & ((1u << ia) - 1u);
+    if (below == 0) return sum + m * (te - t);  // the column's first run
+    const int k = std::bit_width(below) - 1;    // the run starts with voxel k + 1
+    const double t_end = (k + 1 - qa) * inv_da;
+    if (t_end >= te) return sum + m * (te - t);
+    sum += m * (t_end - t);
+    t = t_end;
+    ia = k;
+  }
+}
+
+// Σ μ Δt of the ray p + t d (voxel units, d[main axis] != 0) over [t0, t1]
+// (inside the stored bricks' box) by the run traversal: the ray is cut where
+// it crosses a voxel face across the main axis a (from one column of voxels
+// along a into the next); along each piece, bricks of one value are crossed
+// a run of equal ones at a time and mixed bricks a run of equal voxels at a
+// time.
+double RunTraversal(const volume::Volume& vol, const DrrIndex& ix, const float* mu, const Vec3& p, const Vec3& d,
+                    const double inv[3], double t0, double t1) {
+  const Eigen::Vector3i& nb = vol.brick_dims();
+  const int a = ix.main_axis, b = OtherB(a), c = OtherC(a);
+  const int id_stride[3] = {1, nb.x(), nb.x() * nb.y()};
+  const int sid_a = id_stride[a], sid_b = id_stride[b], sid_c = id_stride[c];
+  const int stride_a = kVoxelStride[a], stride_b = kVoxelStride[b], stride_c = kVoxelStride[c];
+  const int lo_a = static_cast<int>(ix.lo_vox[a]), hi_a = static_cast<int>(ix.hi_vox[a]);
+  const int lo_b = static_cast<int>(ix.lo_vox[b]), hi_b = static_cast<int>(ix.hi_vox[b]);
+  const int lo_c = static_cast<int>(ix.lo_vox[c]), hi_c = static_cast<int>(ix.hi_vox[c]);
+  const double pa = p[a], pb = p[b], pc = p[c], db = d[b], dc = d[c];
+  const double inv_a = inv[a];
+  const bool up = d[a] > 0.0;
+  const int sa = up ? 1 : -1;
+  const int run_shift = up ? 0 : 16;
+  // The column at the entry (a little inside, away from the face it enters by).
+  const double t_in = t0 + 1e-9 * (t1 - t0);
+  int vb = std::clamp(FloorNear(pb - lo_b + t_in * db) + lo_b, lo_b, hi_b - 1);
+  int vc = std::clamp(FloorNear(pc - lo_c + t_in * dc) + lo_c, lo_c, hi_c - 1);
+  const int sb = db > 0 ? 1 : db < 0 ? -1 : 0, sc = dc > 0 ? 1 : dc < 0 ? -1 : 0;
+  const double inv_b = inv[b], inv_c = inv[c];
+  double tnb = sb > 0 ? (vb + 1 - pb) * inv_b : sb < 0 ? (vb - pb) * inv_b : kInf;
+  double tnc = sc > 0 ? (vc + 1 - pc) * inv_c : sc < 0 ? (vc - pc) * inv_c : kInf;
+  const double dtb = std::abs(inv_b), dtc = std::abs(inv_c);
+  double t = t0, sum = 0.0;
+  while (true) {
+    const bool step_b = tnb <= tnc;
+    const double tn = std::min(step_b ? tnb : tnc, t1);
+    // Along column (vb, vc) from t to tn.
+    {
+      const int col = (vb & (kEdge - 1)) + kEdge * (vc & (kEdge - 1));
+      const int base = (vb & (kEdge - 1)) * stride_b + (vc & (kEdge - 1)) * stride_c;
+      const int32_t id_col = (vb / kEdge) * sid_b + (vc / kEdge) * sid_c;
+      const int va = std::clamp(FloorNear(pa - lo_a + t * d[a]) + lo_a, lo_a, hi_a - 1);
+      int ba = va / kEdge;
+      int ia = va & (kEdge - 1);
+      double tc = t;
+      while (true) {
+        const int32_t id = id_col + ba * sid_a;
+        const DrrIndex::Brick brick = ix.bricks[static_cast<size_t>(id)];
+        const float bm = brick.mu;
+        if (bm >= 0.0f) {
+          // A run of bricks of this one value.
+          const int n = static_cast<int>((brick.aux >> run_shift) & 0xFFu);
+          const int face = up ? (ba + n) * kEdge : (ba - n + 1) * kEdge;
+          const double te = std::min((face - pa) * inv_a, tn);
+          sum += static_cast<double>(bm) * (te - tc);
+          if (te >= tn) break;
+          tc = te;
+          ba += sa * n;
+        } else {
+          const int face = up ? (ba + 1) * kEdge : ba * kEdge;
+          const double te = std::min((face - pa) * inv_a, tn);
+          sum += ColumnSum(vol, id, ix.columns[brick.aux + static_cast<size_t>(col)], base, stride_a, mu, pa - ba * kEdge,
+                           inv_a, up, ia, tc, te);
+          if (te >= tn) break;
+          tc = te;
+          ba += sa;
+        }
+        if (ba * kEdge < lo_a || ba * kEdge >= hi_a) break;  // out of the box: rounding, air beyond
+        ia = up ? 0 : kEdge - 1;
+      }
+    }
+    if (tn >= t1) break;
+    t = tn;
+    // Into the next column; out of the box can only be rounding (t1 is the
+    // box's exit): stay in this one until t1.
+    if (step_b) {
+      vb += sb;
+      if (vb < lo_b || vb >= hi_b) {
+        vb -= sb;
+        tnb = kInf;
+      } else {
+        tnb += dtb;
+      }
+    } else {
+      vc += sc;
+      if (vc < lo_c || vc >= hi_c) {
+        vc -= sc;
+        tnc = kInf;
+      } else {
+        tnc += dtc;
+      }
+    }
+  }
+  return sum;
+}
+
+// The wires' term of a line integral (see the top of drr.h).
+double WireSum(const volume::Volume& vol, std::span<const WireCylinder> wires, const AttenuationModel& model,
+               const std::array<float, 65536>& mu, const Vec3& from_W, const Vec3& to_W) {
+  double sum = 0.0;
+  const double h = vol.voxel_size_m();
+  for (const WireCylinder& w : wires) {
+    const double chord = CylinderChord_m(w, from_W, to_W);
+    if (chord <= 0.0) continue;
+    // What the wire displaces: the tissue at the middle of its chord.
+    const Vec3 a = (w.b_W - w.a_W).normalized();
+    const Vec3 dir = (to_W - from_W).normalized();
+    // Closest point of the ray to the axis: the chord's middle for a ray that crosses it.
+    const Vec3 w0 = from_W - w.a_W;
+    const double b = dir.dot(a), dd = dir.dot(w0), e = a.dot(w0);
+    const double denom = 1.0 - b * b;
+    const double s = denom > 1e-12 ? (b * e - dd) / denom : 0.0;
+    const Vec3 mid = from_W + s * dir;
+    const Vec3 ijk_mid = vol.ToVolume(mid) / h;
+    const Eigen::Vector3i c = ijk_mid.array().floor().cast<int>();
+    const double displaced = static_cast<double>(mu[vol.Get(c)]);
+    sum += chord * (model.steel_per_m - displaced);
+  }
+  return sum;
 }
 
 }  // namespace
@@ -193,24 +396,134 @@ double LineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wir
       }
     }
   }
-  for (const WireCylinder& w : wires) {
-    const double chord = CylinderChord_m(w, from_W, to_W);
-    if (chord <= 0.0) continue;
-    // What the wire displaces: the tissue at the middle of its chord.
-    const Vec3 a = (w.b_W - w.a_W).normalized();
-    const Vec3 dir = (to_W - from_W).normalized();
-    // Closest point of the ray to the axis: the chord's middle for a ray that crosses it.
-    const Vec3 w0 = from_W - w.a_W;
-    const double b = dir.dot(a), dd = dir.dot(w0), e = a.dot(w0);
-    const double denom = 1.0 - b * b;
-    const double s = denom > 1e-12 ? (b * e - dd) / denom : 0.0;
-    const Vec3 mid = from_W + s * dir;
-    const Vec3 ijk_mid = vol.ToVolume(mid) / h;
-    const Eigen::Vector3i c = ijk_mid.array().floor().cast<int>();
-    const double displaced = static_cast<double>(mu[vol.Get(c)]);
-    sum += chord * (model.steel_per_m - displaced);
+  return sum + WireSum(vol, wires, model, mu, from_W, to_W);
+}
+
+void BuildDrrIndex(const volume::Volume& vol, const std::array<float, 65536>& mu, int main_axis, int threads,
+                   DrrIndex* into) {
+  DrrIndex& ix = *into;
+  ix.main_axis = std::clamp(main_axis, 0, 2);
+  const Eigen::Vector3i& nb = vol.brick_dims();
+  const int32_t n = vol.brick_count();
+  ix.bricks.assign(static_cast<size_t>(n), DrrIndex::Brick{});  // unstored: air
+  // Every stored brick gets room for its words (only mixed ones fill them),
+  // and the stored bricks' box.
+  uint32_t stored = 0;
+  Eigen::Vector3i lo = nb, hi = Eigen::Vector3i::Zero();
+  for (int bz = 0, id = 0; bz < nb.z(); ++bz)
+    for (int by = 0; by < nb.y(); ++by)
+      for (int bx = 0; bx < nb.x(); ++bx, ++id) {
+        if (!vol.BrickStored(id)) continue;
+        ix.bricks[static_cast<size_t>(id)].aux = stored;
+        stored += kEdge * kEdge;
+        const Eigen::Vector3i b(bx, by, bz);
+        lo = lo.cwiseMin(b);
+        hi = hi.cwiseMax(b + Eigen::Vector3i::Ones());
+      }
+  ix.lo_vox = ix.hi_vox = Vec3::Zero();
+  if (stored > 0) {
+    ix.lo_vox = (lo * kEdge).cast<double>();
+    ix.hi_vox = (hi * kEdge).cwiseMin(vol.dims_vox()).cast<double>();
   }
-  return sum;
+  if (ix.columns.size() < stored) ix.columns.resize(stored);
+  const int workers = std::clamp(threads, 1, 64);
+  auto part = [&](int w) {
+    const auto begin = static_cast<int32_t>(int64_t{n} * w / workers);
+    const auto end = static_cast<int32_t>(int64_t{n} * (w + 1) / workers);
+    for (int32_t id = begin; id < end; ++id) {
+      const volume::Voxel* d = vol.BrickData(id);
+      if (d == nullptr) continue;
+      DrrIndex::Brick& brick = ix.bricks[static_cast<size_t>(id)];
+      uint64_t* out = ix.columns.data() + brick.aux;
+      const bool one = ix.main_axis == 0   ? BrickColumns<0>(d, out)
+                       : ix.main_axis == 1 ? BrickColumns<1>(d, out)
+                                           : BrickColumns<2>(d, out);
+      brick.mu = one ? mu[d[0]] : -1.0f;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int w = 1; w < workers; ++w) pool.emplace_back(part, w);
+  part(0);
+  for (auto& t : pool) t.join();
+  // Runs of bricks of one value along the main axis.
+  const int a = ix.main_axis, b = OtherB(a), c = OtherC(a);
+  const int32_t id_stride[3] = {1, nb.x(), nb.x() * nb.y()};
+  const int32_t sa = id_stride[a];
+  for (int bc = 0; bc < nb[c]; ++bc)
+    for (int bb = 0; bb < nb[b]; ++bb) {
+      DrrIndex::Brick* col = ix.bricks.data() + bb * id_stride[b] + bc * id_stride[c];
+      uint32_t run = 0;  // along −a: the bricks below of this one's value
+      for (int ba = 0; ba < nb[a]; ++ba) {
+        DrrIndex::Brick& x = col[ba * sa];
+        if (x.mu < 0.0f) continue;
+        run = ba > 0 && col[(ba - 1) * sa].mu == x.mu ? std::min(255u, run + 1) : 1;
+        x.aux = run << 16;
+      }
+      run = 0;
+      for (int ba = nb[a] - 1; ba >= 0; --ba) {
+        DrrIndex::Brick& x = col[ba * sa];
+        if (x.mu < 0.0f) continue;
+        run = ba + 1 < nb[a] && col[(ba + 1) * sa].mu == x.mu ? std::min(255u, run + 1) : 1;
+        x.aux |= run;
+      }
+    }
+}
+
+DrrIndex BuildDrrIndex(const volume::Volume& vol, const std::array<float, 65536>& mu, int main_axis, int threads) {
+  DrrIndex ix;
+  BuildDrrIndex(vol, mu, main_axis, threads, &ix);
+  return ix;
+}
+
+int MainAxis(const volume::Volume& vol, const Vec3& direction_W) {
+  const Vec3 d = (vol.X_WV().q.conjugate() * direction_W).cwiseAbs();
+  int a = 0;
+  if (d[1] > d[a]) a = 1;
+  if (d[2] > d[a]) a = 2;
+  return a;
+}
+
+namespace {
+
+// Σ μ dl (no wires) of the ray p + t d, t in [0, 1], in voxel units; seg_len_m
+// its length in metres.
+double VolumeSum(const volume::Volume& vol, const DrrIndex& ix, const std::array<float, 65536>& mu, const Vec3& p,
+                 const Vec3& d, double seg_len_m) {
+  if (d[ix.main_axis] == 0.0) {  // no runs to follow: voxel by voxel
+    const double h = vol.voxel_size_m();
+    return LineIntegral(vol, {}, AttenuationModel{}, mu, nullptr, vol.ToWorld(p * h), vol.ToWorld((p + d) * h));
+  }
+  // Clipped to the stored bricks' box.
+  double inv[3], t0 = 0.0, t1 = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    if (d[k] == 0.0) {
+      inv[k] = 0.0;
+      if (p[k] < ix.lo_vox[k] || p[k] > ix.hi_vox[k]) return 0.0;
+      continue;
+    }
+    inv[k] = 1.0 / d[k];
+    double ta = (ix.lo_vox[k] - p[k]) * inv[k], tb = (ix.hi_vox[k] - p[k]) * inv[k];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  if (!(t0 < t1)) return 0.0;
+  return RunTraversal(vol, ix, mu.data(), p, d, inv, t0, t1) * seg_len_m;
+}
+
+}  // namespace
+
+double LineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wires, const AttenuationModel& model,
+                    const std::array<float, 65536>& mu, const DrrIndex& index, const Vec3& from_W, const Vec3& to_W) {
+  const double h = vol.voxel_size_m();
+  const Vec3 p = vol.ToVolume(from_W) / h;
+  const Vec3 d = vol.ToVolume(to_W) / h - p;
+  return VolumeSum(vol, index, mu, p, d, (to_W - from_W).norm()) + WireSum(vol, wires, model, mu, from_W, to_W);
+}
+
+double WireLineIntegral(const volume::Volume& vol, std::span<const WireCylinder> wires, const AttenuationModel& model,
+                        const std::array<float, 65536>& mu, const Vec3& from_W, const Vec3& to_W) {
+  return WireSum(vol, wires, model, mu, from_W, to_W);
 }
 
 LineIntegralImage RenderLineIntegrals(const Projector& pr, const volume::Volume& vol, std::span<const WireCylinder> wires,
@@ -219,15 +532,71 @@ LineIntegralImage RenderLineIntegrals(const Projector& pr, const volume::Volume&
   img.columns = pr.columns;
   img.rows = pr.rows;
   img.value.assign(static_cast<size_t>(pr.columns) * static_cast<size_t>(pr.rows), 0.0f);
-  const auto mu = std::make_unique<std::array<float, 65536>>(MuTable(model));
-  const std::vector<float> brick_mu = UniformBrickMu(vol, *mu);
+  // Kept per calling thread from one image to the next: the μ table while
+  // the model is the same (a function of the model alone) and the index's
+  // storage (rebuilt every image: the volume may have changed).
+  struct Scratch {
+    AttenuationModel model;
+    std::unique_ptr<std::array<float, 65536>> mu;
+    DrrIndex index;
+  };
+  thread_local Scratch scratch;
+  if (!scratch.mu || scratch.model.soft_tissue_cm2_per_g != model.soft_tissue_cm2_per_g ||
+      scratch.model.bone_cm2_per_g != model.bone_cm2_per_g || scratch.model.steel_per_m != model.steel_per_m) {
+    scratch.mu = std::make_unique<std::array<float, 65536>>(MuTable(model));
+    scratch.model = model;
+  }
+  const std::array<float, 65536>* mu = scratch.mu.get();
   const int n = std::clamp(threads, 1, 64);
+  BuildDrrIndex(vol, *mu, MainAxis(vol, pr.d_W), n, &scratch.index);
+  const DrrIndex& ix = scratch.index;
+  // The pixels whose rays can meet a stored brick: the box of the projected
+  // corners of the stored bricks' box (a pixel more on every side); the rest
+  // are 0 but for the wires.
+  int i_lo = 0, i_hi = pr.columns, j_lo = 0, j_hi = pr.rows;
+  const double h = vol.voxel_size_m();
+  if ((ix.hi_vox.array() > ix.lo_vox.array()).all()) {
+    double u0 = kInf, u1 = -kInf, v0 = kInf, v1 = -kInf;
+    bool all = true;
+    for (int corner = 0; corner < 8 && all; ++corner) {
+      const Vec3 c_vox((corner & 1) ? ix.hi_vox.x() : ix.lo_vox.x(), (corner & 2) ? ix.hi_vox.y() : ix.lo_vox.y(),
+                       (corner & 4) ? ix.hi_vox.z() : ix.lo_vox.z());
+      const auto uv = pr.Project(vol.ToWorld(c_vox * h));
+      if (!uv) {
+        all = false;
+        break;
+      }
+      u0 = std::min(u0, uv->x()), u1 = std::max(u1, uv->x());
+      v0 = std::min(v0, uv->y()), v1 = std::max(v1, uv->y());
+    }
+    if (all) {
+      auto clampi = [](double x, int hi) { return static_cast<int>(std::clamp(x, 0.0, static_cast<double>(hi))); };
+      i_lo = clampi(std::floor(u0) - 1, pr.columns), i_hi = clampi(std::ceil(u1) + 2, pr.columns);
+      j_lo = clampi(std::floor(v0) - 1, pr.rows), j_hi = clampi(std::ceil(v1) + 2, pr.rows);
+    }
+  } else {
+    i_hi = j_hi = 0;  // all air
+  }
+  // Each pixel exactly as LineIntegral(…, ix, source, detector point) would
+  // compute it (the same value to the bit, for callers that trace single
+  // pixels again).
+  const Vec3 p = vol.ToVolume(pr.source_W) / h;
+  // Rows dealt to the workers in turn (neighbouring rows, at the same time,
+  // cross the same bricks).
   auto rows = [&](int worker) {
-    for (int j = worker; j < pr.rows; j += n)
-      for (int i = 0; i < pr.columns; ++i)
-        img.value[static_cast<size_t>(j) * static_cast<size_t>(pr.columns) + static_cast<size_t>(i)] =
-            static_cast<float>(
-                LineIntegral(vol, wires, model, *mu, brick_mu.data(), pr.source_W, pr.DetectorPoint_W(i + 0.5, j + 0.5)));
+    for (int j = worker; j < pr.rows; j += n) {
+      float* row = img.value.data() + static_cast<size_t>(j) * static_cast<size_t>(pr.columns);
+      const bool in_rows = j >= j_lo && j < j_hi;
+      if (!in_rows && wires.empty()) continue;
+      for (int i = wires.empty() ? i_lo : 0; i < (wires.empty() ? i_hi : pr.columns); ++i) {
+        const Vec3 to_W = pr.DetectorPoint_W(i + 0.5, j + 0.5);
+        double v = 0.0;
+        if (in_rows && i >= i_lo && i < i_hi)
+          v = VolumeSum(vol, ix, *mu, p, vol.ToVolume(to_W) / h - p, (to_W - pr.source_W).norm());
+        if (!wires.empty()) v += WireSum(vol, wires, model, *mu, pr.source_W, to_W);
+        row[i] = static_cast<float>(v);
+      }
+    }
   };
   std::vector<std::thread> pool;
   for (int w = 1; w < n; ++w) pool.emplace_back(rows, w);

@@ -57,10 +57,12 @@ PoseAngles AnglesOfView(kwsim_XrayView view, const double carm_angles_rad[2]) {
   }
 }
 
-std::vector<WireCylinder> WiresOf(const client::SceneInfo& scene, const std::optional<kwsim_ToolState>& tool) {
+std::vector<WireCylinder> WiresOf(const client::SceneInfo& scene, const std::optional<kwsim_ToolState>& tool,
+                                  const Pose& X_moved) {
   std::vector<WireCylinder> wires;
   for (const client::WireInfo& w : scene.wires)
-    if (w.instance > 0 && w.status == kwsim_WIRE_DISCARDED) wires.push_back({w.rear_m, w.tip_m, 0.5 * w.diameter_m});
+    if (w.instance > 0 && w.status == kwsim_WIRE_DISCARDED)
+      wires.push_back({X_moved.Apply(w.rear_m), X_moved.Apply(w.tip_m), 0.5 * w.diameter_m});
   if (tool && tool->wire_id != 0 && tool->wire_free_length_m > 0.0) {
     double diameter_m = 0.0;
     for (const client::WireInfo& w : scene.wires)
@@ -181,7 +183,11 @@ void LiveXray::AccountPedal(double now) {
 void LiveXray::Step(std::chrono::milliseconds wait) {
   const bool busy = !shots_.empty() || !requests_.empty() || pedal_.pressed;
   const client::MirrorChanges ch = mirror_.Poll(busy ? std::chrono::milliseconds(0) : wait);
-  (void)ch;
+  if (ch.new_session || ch.new_attempt) {
+    cache_.Invalidate();
+    pending_bricks_.clear();
+  }
+  pending_bricks_.insert(pending_bricks_.end(), ch.changed_bricks.begin(), ch.changed_bricks.end());
   TakeCommands();
   TakeRequests();
   const double now = NowS();
@@ -225,12 +231,24 @@ void LiveXray::Render(const Job& job) {
   const volume::Volume& vol = *mirror_.volume();
   CArmGeometry g = job.geometry;
   g.angles = job.angles;
-  g.isocentre_W = job.isocentre_W ? *job.isocentre_W : options_.isocentre_W ? *options_.isocentre_W : DefaultIsocentre_W(scene);
+  g.isocentre_W = job.isocentre_W    ? *job.isocentre_W
+                  : options_.isocentre_W ? *options_.isocentre_W
+                                         : mirror_.ToCurrentWorld(DefaultIsocentre_W(scene));
   const auto t0 = std::chrono::steady_clock::now();
-  const Projector pr = MakeProjector(g, scene.X_W_hand);
-  const std::vector<WireCylinder> wires = WiresOf(scene, mirror_.latest_tool());
+  // The C-arm's angles are about the hand (tracked, when a tracker runs).
+  const Pose X_W_hand = mirror_.X_W_hand();
+  const Projector pr = MakeProjector(g, X_W_hand);
+  const std::vector<WireCylinder> wires = WiresOf(scene, mirror_.latest_tool(), X_W_hand * scene.X_W_hand.Inverse());
   const int threads = options_.threads > 0 ? options_.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const LineIntegralImage li = RenderLineIntegrals(pr, vol, wires, AttenuationModel{}, threads);
+  LineIntegralImage li;
+  if (job.mode == kwsim_XRAY_MODE_REQUEST) {
+    li = RenderLineIntegrals(pr, vol, wires, AttenuationModel{}, threads);
+  } else {
+    const LineIntegralImage& volume_only = cache_.Update(pr, vol, pending_bricks_, threads);
+    pending_bricks_.clear();
+    if (cache_.last().full) ++figures_.full_renders;
+    li = WithWires(volume_only, pr, vol, wires, AttenuationModel{});
+  }
   cv::Mat picture;
   LookOptions look = options_.look;
   look.seed = options_.look.seed + image_seq_ + 1;

@@ -7,6 +7,8 @@
 // - COMMAND_XRAY_SHOT: one image; COMMAND_FLUORO_PEDAL held: pulsed
 //   fluoroscopy at a set rate; XrayRequest: an image for one client (image
 //   generation), not counted as exposure.
+// - Shots and frames reuse the previous image of the same view and trace
+//   again only the rays through bricks edited since (FrameCache).
 // - Each image goes out as an XrayImage (PNG), with the attempt's exposure
 //   counters; shots can also be written as PNG and DICOM files.
 //
@@ -27,6 +29,7 @@
 #include "client/core/session_mirror.h"
 #include "client/xray/carm.h"
 #include "client/xray/drr.h"
+#include "client/xray/frame_cache.h"
 #include "client/xray/look.h"
 #include "common/dds/participant.h"
 #include "kwsim.h"
@@ -92,8 +95,10 @@ struct FluoroPedal {
 PoseAngles AnglesOfView(kwsim_XrayView view, const double carm_angles_rad[2]);
 
 // Metal in the beam: the wire in the chuck (ToolState: tip, axis and free
-// length; the catalogue diameter) and every wire left in the bone (Scene).
-std::vector<WireCylinder> WiresOf(const client::SceneInfo& scene, const std::optional<kwsim_ToolState>& tool);
+// length; the catalogue diameter) and every wire left in the bone (Scene,
+// moved by X_moved: the hand's motion since the Scene, identity if none).
+std::vector<WireCylinder> WiresOf(const client::SceneInfo& scene, const std::optional<kwsim_ToolState>& tool,
+                                  const Pose& X_moved = {});
 
 // The isocentre the C-arm is centred on by default: the plan's target point.
 Vec3 DefaultIsocentre_W(const client::SceneInfo& scene);
@@ -114,6 +119,7 @@ struct LiveOptions {
 
 struct LiveFigures {
   uint64_t images = 0, shots = 0, fluoro_frames = 0, requests = 0, rejected = 0;
+  uint64_t full_renders = 0;  // shots and frames traced in full (a new view or volume), the rest incrementally
   double render_ms_max = 0.0;
   double render_ms_sum = 0.0;
 };
@@ -163,6 +169,10 @@ class LiveXray {
   std::unique_ptr<Endpoints> dds_;
   std::deque<Job> shots_, requests_;
   FluoroPedal pedal_;
+  // Shots and fluoroscopy frames: the last view's volume image, updated on
+  // the bricks written since (requests render in full, on their own).
+  FrameCache cache_;
+  std::vector<int32_t> pending_bricks_;
   double next_frame_s_ = 0.0;
   double fluoro_counted_until_s_ = 0.0;
   ExposureCounters counters_;

@@ -133,11 +133,12 @@ int main(int argc, char** argv) {
         }
       }
       const auto& f = x.figures();
-      std::printf("kwsim-xray: %llu images (%llu shots, %llu fluoroscopy frames, %llu requests, %llu rejected), "
+      std::printf("kwsim-xray: %llu images (%llu shots, %llu fluoroscopy frames, %llu requests, %llu rejected; "
+                  "%llu shots and frames traced in full, the others only where the volume changed), "
                   "render mean %.1f ms, max %.1f ms\n",
                   static_cast<unsigned long long>(f.images), static_cast<unsigned long long>(f.shots),
                   static_cast<unsigned long long>(f.fluoro_frames), static_cast<unsigned long long>(f.requests),
-                  static_cast<unsigned long long>(f.rejected), f.images ? f.render_ms_sum / static_cast<double>(f.images) : 0.0,
+                  static_cast<unsigned long long>(f.rejected), static_cast<unsigned long long>(f.full_renders), f.images ? f.render_ms_sum / static_cast<double>(f.images) : 0.0,
                   f.render_ms_max);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "kwsim-xray: %s\n", e.what());

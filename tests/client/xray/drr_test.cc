@@ -6,8 +6,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 #include "client/xray/carm.h"
 #include "client/xray/look.h"
@@ -150,6 +152,120 @@ TEST(Drr, CrossingUniformBricksInOneStepGivesTheVoxelByVoxelSum) {
               uniform, mixed, worst);
   EXPECT_GT(uniform, 10);
   EXPECT_GT(mixed, 10);
+}
+
+// A volume with every case the run traversal meets: dims not a multiple of
+// the brick edge, unstored bricks, stacks of bricks of one value (the slab),
+// mixed bricks with columns of one, two and many runs (a ball, and speckle of
+// random tissue), in a rotated pose.
+volume::Volume Speckled() {
+  const Pose X_WV{Vec3(0.01, -0.02, 0.005), Quat(Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()))};
+  volume::Volume vol(Eigen::Vector3i(45, 37, 29), 0.5e-3, X_WV);
+  const Vec3 c(11e-3, 9e-3, 7e-3);
+  uint32_t rng = 12345;
+  auto next = [&] {
+    rng = rng * 1664525u + 1013904223u;
+    return rng >> 8;
+  };
+  for (int z = 0; z < 29; ++z)
+    for (int y = 0; y < 37; ++y)
+      for (int x = 0; x < 45; ++x) {
+        const Vec3 q = vol.VoxelCentre_V({x, y, z});
+        volume::Voxel v = 0;
+        if (x >= 24 && x < 40 && y < 32) v = volume::MakeVoxel(volume::Tissue::kSoftTissue, 1.05);  // the slab
+        if ((q - c).norm() < 6e-3) v = volume::MakeVoxel(volume::Tissue::kCortical, 1.9);
+        if ((q - c).norm() < 4e-3) v = volume::MakeVoxel(volume::Tissue::kCancellous, 0.45);
+        if (x < 24 && z >= 16 && next() % 5 == 0)
+          v = volume::MakeVoxel(static_cast<volume::Tissue>(1 + next() % 6), 0.5 + 1e-3 * (next() % 1500));
+        if (v != 0) vol.Set({x, y, z}, v);
+      }
+  return vol;
+}
+
+TEST(Drr, TheRunTraversalGivesTheVoxelByVoxelSumOnManyRays) {
+  const volume::Volume vol = Speckled();
+  const AttenuationModel m;
+  const auto table = MuTable(m);
+  const Vec3 centre = vol.ToWorld(0.5 * vol.extent_m());
+  const Quat R = vol.X_WV().q;  // the volume's axes in world
+  uint32_t rng = 777;
+  auto uniform = [&] {
+    rng = rng * 1664525u + 1013904223u;
+    return (rng >> 8) / 16777216.0;
+  };
+  int rays = 0, hits = 0, mixed = 0, one = 0;
+  double worst = 0.0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const DrrIndex ix = BuildDrrIndex(vol, table, axis, 2);
+    EXPECT_EQ(ix.main_axis, axis);
+    for (const DrrIndex::Brick& b : ix.bricks) (b.mu < 0.0f ? mixed : one) += axis == 0;
+    for (int k = 0; k < 600; ++k) {
+      // Along the main axis (either way) within 40°, some across it
+      // (perpendicular: no runs to follow), some exactly along a voxel face.
+      Vec3 dir_V = Vec3::Zero();
+      dir_V[axis] = k % 2 ? 1.0 : -1.0;
+      const double spread = k % 10 == 9 ? 3.0 : 0.85;
+      dir_V[(axis + 1) % 3] = spread * (2 * uniform() - 1);
+      dir_V[(axis + 2) % 3] = spread * (2 * uniform() - 1);
+      if (k % 50 == 7) dir_V[axis] = 0.0;
+      if (k % 50 == 13) dir_V[(axis + 1) % 3] = 0.0;
+      Vec3 off_V = 12e-3 * Vec3(2 * uniform() - 1, 2 * uniform() - 1, 2 * uniform() - 1);
+      if (k % 50 == 21) off_V = Vec3(0.0, 0.0, 0.0);  // through voxel corners of the centre
+      const Vec3 dir = R * dir_V.normalized(), off = R * off_V;
+      const Vec3 from = centre + off - 0.1 * dir, to = centre + off + 0.1 * dir;
+      const double slow = LineIntegral(vol, {}, m, table, nullptr, from, to);
+      const double fast = LineIntegral(vol, {}, m, table, ix, from, to);
+      // Ends inside the volume too.
+      const Vec3 a = centre + off - 0.004 * dir, b = centre + off + 0.003 * dir;
+      const double slow_in = LineIntegral(vol, {}, m, table, nullptr, a, b);
+      const double fast_in = LineIntegral(vol, {}, m, table, ix, a, b);
+      ++rays;
+      hits += slow > 0.0;
+      worst = std::max({worst, std::abs(fast - slow) / std::max(slow, 1e-3), std::abs(fast_in - slow_in) / std::max(slow_in, 1e-3)});
+      EXPECT_NEAR(fast, slow, 1e-6 * std::max(slow, 1e-3)) << "axis " << axis << " ray " << k;
+      EXPECT_NEAR(fast_in, slow_in, 1e-6 * std::max(slow_in, 1e-3)) << "axis " << axis << " ray " << k;
+    }
+  }
+  std::printf("[drr] run traversal: %d rays x 2 (%d through tissue), %d mixed and %d other bricks, worst relative "
+              "difference %.2e\n",
+              rays, hits, mixed, one, worst);
+  EXPECT_GT(hits, rays / 2);
+  EXPECT_GT(mixed, 10);
+}
+
+TEST(Drr, AnImageIsTheVoxelByVoxelOnesAndEachPixelItsLineIntegral) {
+  const volume::Volume vol = Speckled();
+  const AttenuationModel m;
+  const auto table = MuTable(m);
+  const Vec3 c = vol.ToWorld(0.5 * vol.extent_m());
+  const std::vector<WireCylinder> wires = {{c + Vec3(-0.02, -0.005, 0.01), c + Vec3(0.004, 0.002, -0.003), 0.8e-3}};
+  for (const char* pose : {"ap", "lateral", "LAO30,CRAN10", "RAO60,CAUD20"}) {
+    CArmGeometry g;
+    g.angles = ParsePose(pose);
+    g.columns = 96;
+    g.rows = 80;
+    g.detector_width_m = g.detector_height_m = 0.06;
+    g.isocentre_W = c;
+    const Projector pr = MakeProjector(g, vol.X_WV());
+    const LineIntegralImage img = RenderLineIntegrals(pr, vol, wires, m, 2);
+    const DrrIndex ix = BuildDrrIndex(vol, table, MainAxis(vol, pr.d_W));
+    double worst = 0.0;
+    int nonzero = 0, bit_equal = 0;
+    for (int j = 0; j < pr.rows; ++j)
+      for (int i = 0; i < pr.columns; ++i) {
+        const Vec3 to = pr.DetectorPoint_W(i + 0.5, j + 0.5);
+        const double slow = LineIntegral(vol, wires, m, table, nullptr, pr.source_W, to);
+        const float got = img.at(i, j);
+        worst = std::max(worst, std::abs(got - slow) / std::max(slow, 1e-3));
+        EXPECT_NEAR(got, slow, 1e-6 * std::max(slow, 1e-3)) << pose << " " << i << " " << j;
+        nonzero += got > 0.0f;
+        bit_equal += got == static_cast<float>(LineIntegral(vol, wires, m, table, ix, pr.source_W, to));
+      }
+    std::printf("[drr] %s image %dx%d against voxel by voxel: worst relative difference %.2e, %d pixels > 0\n", pose,
+                pr.columns, pr.rows, worst, nonzero);
+    EXPECT_GT(nonzero, pr.columns * pr.rows / 10);
+    EXPECT_EQ(bit_equal, pr.columns * pr.rows) << pose;
+  }
 }
 
 TEST(Drr, ASteelCylinderGivesItsChordTimesSteelLessWhatItDisplaces) {
