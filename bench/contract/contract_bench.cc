@@ -10,7 +10,7 @@
 //      trip for a sample of about the DeviceInput size.
 //   4. Fluoroscopy: kwsim-xray --live with the pedal held while the server
 //      drills, images per second beside the servo's period p99.
-//   kwsim-bench-contract [--seconds 10] [--commands 1000] [--quick]
+//   kwsim-bench-contract [--seconds 10] [--commands 1000] [--quick] [--only PHASE]
 // Every phase runs its own server on its own DDS domain (KWSIM_DOMAIN if
 // set, else one derived from the pid), all children are bounded by their
 // own --duration and are stopped (SIGTERM, then SIGKILL) when the bench ends.
@@ -623,7 +623,7 @@ bool PhaseRemote(const Ctx& c, double seconds) {
 }
 
 // Pulsed fluoroscopy (kwsim-xray --live, 512 x 512 on the default phantom,
-// 15 /s asked) while the server drills in real time (the scripted
+// 30 /s asked) while the server drills in real time (the scripted
 // operator's Axis-locked cut runs from about 22 s to 58 s of its time): the
 // images per second, and the servo's period p99 (ServerStatus, per 1 s
 // window) over a window without the X-ray client rendering and one with it.
@@ -642,7 +642,10 @@ bool PhaseFluoroscopy(const Ctx& c, double seconds) {
     Stop(server);
     return false;
   }
-  const pid_t xray = Spawn({xray_exe, "--live", "--source-id", "bench-xray"}, c.Path(tag + "-xray.out"), c.Path(tag + "-xray.err"));
+  // Asked for 30 /s, twice the target: the figure is what the client
+  // sustains, not the rate it was told (its pulses are on a fixed grid).
+  const pid_t xray = Spawn({xray_exe, "--live", "--source-id", "bench-xray", "--fluoro-rate", "30"}, c.Path(tag + "-xray.out"),
+                           c.Path(tag + "-xray.err"));
   bool ok = false;
   {
     kwsim::dds::Participant p({domain, "", "bench-contract"});
@@ -741,6 +744,9 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", seconds, "measurement window of the ToolState and remote-device runs")->check(CLI::Range(1.0, 600.0));
   app.add_option("--commands", commands, "commands to send")->check(CLI::Range(1, 100000));
   app.add_flag("--quick", quick, "smoke run: at most 3 s windows and 200 commands");
+  std::string only;
+  app.add_option("--only", only, "run one phase: delivery, commands, remote or fluoro")
+      ->check(CLI::IsMember({"delivery", "commands", "remote", "fluoro"}));
   CLI11_PARSE(app, argc, argv);
   if (quick) {
     seconds = std::min(seconds, 3.0);
@@ -767,10 +773,11 @@ int main(int argc, char** argv) {
     }
     if (!WriteScenario(&c)) throw std::runtime_error("cannot write the 0.5 mm scenario to " + c.dir.string());
 
-    const bool delivery = PhaseDelivery(c, seconds, std::min(seconds, 3.0));
-    const bool cmds = !g_stop && PhaseCommands(c, commands);
-    const bool remote = !g_stop && PhaseRemote(c, seconds);
-    const bool fluoro = !g_stop && PhaseFluoroscopy(c, std::max(4.0, seconds));
+    auto run = [&](const char* phase) { return !g_stop && (only.empty() || only == phase); };
+    const bool delivery = !run("delivery") || PhaseDelivery(c, seconds, std::min(seconds, 3.0));
+    const bool cmds = !run("commands") || PhaseCommands(c, commands);
+    const bool remote = !run("remote") || PhaseRemote(c, seconds);
+    const bool fluoro = !run("fluoro") || PhaseFluoroscopy(c, std::max(4.0, seconds));
     if (g_stop) std::fprintf(stderr, "kwsim-bench-contract: interrupted\n");
     rc = delivery && cmds && remote && fluoro && !g_stop ? 0 : 1;
   } catch (const std::exception& e) {
