@@ -188,6 +188,10 @@ void LiveXray::Step(std::chrono::milliseconds wait) {
     pending_bricks_.clear();
   }
   pending_bricks_.insert(pending_bricks_.end(), ch.changed_bricks.begin(), ch.changed_bricks.end());
+  if (pending_bricks_.size() > 65536) {  // long without an image: the next one renders in full
+    cache_.Invalidate();
+    pending_bricks_.clear();
+  }
   TakeCommands();
   TakeRequests();
   const double now = NowS();
