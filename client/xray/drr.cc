@@ -1,6 +1,7 @@
 #include "client/xray/drr.h"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -113,10 +114,12 @@ inline double ColumnSum(const volume::Volume& vol, int32_t id, uint64_t word, in
 }
 
 // Σ μ Δt of the ray p + t d (voxel units, d[main axis] != 0) over [t0, t1]
-// (inside the stored bricks' box) by the run traversal: the ray is cut where
-// it crosses a voxel face across the main axis a (from one column of voxels
-// along a into the next); along each piece, bricks of one value are crossed
-// a run of equal ones at a time and mixed bricks a run of equal voxels at a
+// (inside the stored bricks' box) by the run traversal, brick by brick: the
+// ray's column of voxels along the main axis a changes where it crosses a
+// voxel face across a (a cut); a run of bricks of one value is crossed in
+// one step up to where the ray leaves the run's column of bricks (the cuts
+// inside it cost no more than advancing the column), and a mixed brick one
+// column piece at a time (between cuts), each a run of equal voxels at a
 // time.
 double RunTraversal(const volume::Volume& vol, const DrrIndex& ix, const float* mu, const Vec3& p, const Vec3& d,
                     const double inv[3], double t0, double t1) {
@@ -128,11 +131,13 @@ double RunTraversal(const volume::Volume& vol, const DrrIndex& ix, const float* 
   const int lo_a = static_cast<int>(ix.lo_vox[a]), hi_a = static_cast<int>(ix.hi_vox[a]);
   const int lo_b = static_cast<int>(ix.lo_vox[b]), hi_b = static_cast<int>(ix.hi_vox[b]);
   const int lo_c = static_cast<int>(ix.lo_vox[c]), hi_c = static_cast<int>(ix.hi_vox[c]);
-  const double pa = p[a], pb = p[b], pc = p[c], db = d[b], dc = d[c];
+  const double pa = p[a], pb = p[b], pc = p[c], da = d[a], db = d[b], dc = d[c];
   const double inv_a = inv[a];
-  const bool up = d[a] > 0.0;
+  const bool up = da > 0.0;
   const int sa = up ? 1 : -1;
   const int run_shift = up ? 0 : 16;
+  const DrrIndex::Brick* bricks = ix.bricks.data();
+  const uint64_t* columns = ix.columns.data();
   // The column at the entry (a little inside, away from the face it enters by).
   const double t_in = t0 + 1e-9 * (t1 - t0);
   int vb = std::clamp(FloorNear(pb - lo_b + t_in * db) + lo_b, lo_b, hi_b - 1);
@@ -142,66 +147,139 @@ double RunTraversal(const volume::Volume& vol, const DrrIndex& ix, const float* 
   double tnb = sb > 0 ? (vb + 1 - pb) * inv_b : sb < 0 ? (vb - pb) * inv_b : kInf;
   double tnc = sc > 0 ? (vc + 1 - pc) * inv_c : sc < 0 ? (vc - pc) * inv_c : kInf;
   const double dtb = std::abs(inv_b), dtc = std::abs(inv_c);
+  // The voxel along a that holds the ray at time t (clamped to the box).
+  auto voxel_a = [&](double t) { return std::clamp(FloorNear(pa - lo_a + t * da) + lo_a, lo_a, hi_a - 1); };
+  int va = voxel_a(t_in);
+  int ba = va / kEdge, ia = va & (kEdge - 1);
   double t = t0, sum = 0.0;
-  while (true) {
-    const bool step_b = tnb <= tnc;
-    const double tn = std::min(step_b ? tnb : tnc, t1);
-    // Along column (vb, vc) from t to tn.
-    {
-      const int col = (vb & (kEdge - 1)) + kEdge * (vc & (kEdge - 1));
-      const int base = (vb & (kEdge - 1)) * stride_b + (vc & (kEdge - 1)) * stride_c;
-      const int32_t id_col = (vb / kEdge) * sid_b + (vc / kEdge) * sid_c;
-      const int va = std::clamp(FloorNear(pa - lo_a + t * d[a]) + lo_a, lo_a, hi_a - 1);
-      int ba = va / kEdge;
-      int ia = va & (kEdge - 1);
-      double tc = t;
-      while (true) {
-        const int32_t id = id_col + ba * sid_a;
-        const DrrIndex::Brick brick = ix.bricks[static_cast<size_t>(id)];
-        const float bm = brick.mu;
-        if (bm >= 0.0f) {
-          // A run of bricks of this one value.
-          const int n = static_cast<int>((brick.aux >> run_shift) & 0xFFu);
-          const int face = up ? (ba + n) * kEdge : (ba - n + 1) * kEdge;
-          const double te = std::min((face - pa) * inv_a, tn);
-          sum += static_cast<double>(bm) * (te - tc);
-          if (te >= tn) break;
-          tc = te;
-          ba += sa * n;
-        } else {
-          const int face = up ? (ba + 1) * kEdge : ba * kEdge;
-          const double te = std::min((face - pa) * inv_a, tn);
-          sum += ColumnSum(vol, id, ix.columns[brick.aux + static_cast<size_t>(col)], base, stride_a, mu, pa - ba * kEdge,
-                           inv_a, up, ia, tc, te);
-          if (te >= tn) break;
-          tc = te;
-          ba += sa;
+  // The next cut before `te`, if any: advances (vb, vc) through the cuts that
+  // stay in brick column (vb / 8, vc / 8); returns the time of the one that
+  // leaves it (the column not yet advanced; its axis in *leave_b), or te.
+  // Out of the box can only be rounding (t1 is the box's exit): the column
+  // stays.
+  auto cuts_in_brick_column = [&](double te, bool* leave_b) {
+    while (true) {
+      const bool step_b = tnb <= tnc;
+      const double tn = step_b ? tnb : tnc;
+      if (tn >= te) return te;
+      if (step_b) {
+        const int n = vb + sb;
+        if (n < lo_b || n >= hi_b) {
+          tnb = kInf;
+          continue;
         }
-        if (ba * kEdge < lo_a || ba * kEdge >= hi_a) break;  // out of the box: rounding, air beyond
-        ia = up ? 0 : kEdge - 1;
-      }
-    }
-    if (tn >= t1) break;
-    t = tn;
-    // Into the next column; out of the box can only be rounding (t1 is the
-    // box's exit): stay in this one until t1.
-    if (step_b) {
-      vb += sb;
-      if (vb < lo_b || vb >= hi_b) {
-        vb -= sb;
-        tnb = kInf;
-      } else {
+        if ((n ^ vb) >= kEdge) {  // another brick (vb, n >= 0 differ in their bits above 3)
+          *leave_b = true;
+          return tn;
+        }
+        vb = n;
         tnb += dtb;
-      }
-    } else {
-      vc += sc;
-      if (vc < lo_c || vc >= hi_c) {
-        vc -= sc;
-        tnc = kInf;
       } else {
+        const int n = vc + sc;
+        if (n < lo_c || n >= hi_c) {
+          tnc = kInf;
+          continue;
+        }
+        if ((n ^ vc) >= kEdge) {
+          *leave_b = false;
+          return tn;
+        }
+        vc = n;
         tnc += dtc;
       }
     }
+  };
+  // Past the cut at t that leaves the brick column.
+  auto leave_column = [&](bool leave_b) {
+    if (leave_b) {
+      vb += sb;
+      tnb += dtb;
+    } else {
+      vc += sc;
+      tnc += dtc;
+    }
+    va = voxel_a(t);
+    ba = va / kEdge;
+    ia = va & (kEdge - 1);
+  };
+  while (true) {
+    const int32_t id = ba * sid_a + (vb / kEdge) * sid_b + (vc / kEdge) * sid_c;
+    const DrrIndex::Brick brick = bricks[static_cast<size_t>(id)];
+    const float bm = brick.mu;
+    if (bm >= 0.0f) {
+      // A run of bricks of this one value.
+      const int n = static_cast<int>((brick.aux >> run_shift) & 0xFFu);
+      const int face = up ? (ba + n) * kEdge : (ba - n + 1) * kEdge;
+      const double te_a = std::min((face - pa) * inv_a, t1);
+      bool leave_b = false;
+      const double te = cuts_in_brick_column(te_a, &leave_b);
+      sum += static_cast<double>(bm) * (te - t);
+      if (te >= t1) break;
+      t = te;
+      if (te < te_a) {
+        leave_column(leave_b);
+        continue;
+      }
+      ba += sa * n;
+    } else {
+      // A mixed brick: one column piece (between cuts) at a time.
+      const int face = up ? (ba + 1) * kEdge : ba * kEdge;
+      const double te_a = std::min((face - pa) * inv_a, t1);
+      const double qa = pa - ba * kEdge;
+      const uint64_t* words = columns + brick.aux;
+      const int bb = vb / kEdge, bc = vc / kEdge;
+      {
+        // The next brick along a is most often where the ray goes on: its
+        // word (a likely cache miss) on the way while this one is summed.
+        const int nba = ba + sa;
+        if (nba >= 0 && nba * kEdge < hi_a) {
+          const DrrIndex::Brick next = bricks[static_cast<size_t>(id + sa * sid_a)];
+          if (next.mu < 0.0f)
+            __builtin_prefetch(columns + next.aux + ((vb & (kEdge - 1)) + kEdge * (vc & (kEdge - 1))));
+        }
+      }
+      bool through_a = true;  // leaves by its face across a (or ends in it)
+      while (true) {
+        const bool step_b = tnb <= tnc;
+        const double tn = std::min(step_b ? tnb : tnc, te_a);
+        const int ib = vb & (kEdge - 1), ic = vc & (kEdge - 1);
+        sum += ColumnSum(vol, id, words[ib + kEdge * ic], ib * stride_b + ic * stride_c, stride_a, mu, qa, inv_a, up,
+                         ia, t, tn);
+        if (tn >= te_a) break;
+        t = tn;
+        if (step_b) {
+          const int n = vb + sb;
+          if (n < lo_b || n >= hi_b) {
+            tnb = kInf;
+          } else {
+            vb = n;
+            tnb += dtb;
+          }
+        } else {
+          const int n = vc + sc;
+          if (n < lo_c || n >= hi_c) {
+            tnc = kInf;
+          } else {
+            vc = n;
+            tnc += dtc;
+          }
+        }
+        va = voxel_a(t);
+        if (vb / kEdge != bb || vc / kEdge != bc) {  // into another brick column
+          ba = va / kEdge;
+          ia = va & (kEdge - 1);
+          through_a = false;
+          break;
+        }
+        ia = std::clamp(va - ba * kEdge, 0, kEdge - 1);  // in this brick (but for rounding)
+      }
+      if (!through_a) continue;
+      if (te_a >= t1) break;
+      t = te_a;
+      ba += sa;
+    }
+    if (ba * kEdge < lo_a || ba * kEdge >= hi_a) break;  // out of the box: rounding, air beyond
+    ia = up ? 0 : kEdge - 1;
   }
   return sum;
 }
@@ -581,10 +659,14 @@ LineIntegralImage RenderLineIntegrals(const Projector& pr, const volume::Volume&
   // compute it (the same value to the bit, for callers that trace single
   // pixels again).
   const Vec3 p = vol.ToVolume(pr.source_W) / h;
-  // Rows dealt to the workers in turn (neighbouring rows, at the same time,
-  // cross the same bricks).
-  auto rows = [&](int worker) {
-    for (int j = worker; j < pr.rows; j += n) {
+  // Rows handed out one at a time, in order, to whichever worker is free
+  // (neighbouring rows, at the same time, cross the same bricks; the rows
+  // outside the stored bricks' box cost nothing, and a worker another
+  // process slows takes fewer).
+  std::atomic<int> next_row{wires.empty() ? j_lo : 0};
+  const int end_row = wires.empty() ? j_hi : pr.rows;
+  auto rows = [&](int) {
+    for (int j; (j = next_row.fetch_add(1, std::memory_order_relaxed)) < end_row;) {
       float* row = img.value.data() + static_cast<size_t>(j) * static_cast<size_t>(pr.columns);
       const bool in_rows = j >= j_lo && j < j_hi;
       if (!in_rows && wires.empty()) continue;

@@ -21,7 +21,7 @@
 // (DrrIndex below): equal to the voxel-by-voxel sum but for rounding (tested
 // to 1e-6 relative; in practice the float of the result).
 //
-// Thread: RenderLineIntegrals splits the rows over `threads` worker threads
+// Thread: RenderLineIntegrals hands the rows out to `threads` worker threads
 // and reads the volume (the caller keeps writers away). Not real-time.
 #pragma once
 
@@ -88,10 +88,12 @@ std::vector<float> UniformBrickMu(const volume::Volume& volume, const std::array
 //     the grid); all air outside it.
 // The traversal follows the columns of voxels along the main axis that the
 // ray passes through (it is cut where it crosses a voxel face across the
-// main axis: few cuts, as rays run nearly along it); along each piece it
-// crosses a run of bricks of one value in one step and a mixed brick a run
-// of equal voxels at a time, each adding its μ times the ray's exact length
-// in it: the same sum as voxel by voxel (Amanatides–Woo), exactly but for
+// main axis: few cuts, as rays run nearly along it); it crosses a run of
+// bricks of one value in one step, up to where it leaves the run's column of
+// bricks (cuts inside that column only move it to the next column of
+// voxels), and a mixed brick one piece between cuts at a time, each a run of
+// equal voxels at a time, each adding its μ times the ray's exact length in
+// it: the same sum as voxel by voxel (Amanatides–Woo), exactly but for
 // rounding, in far fewer steps.
 struct DrrIndex {
   struct Brick {

@@ -233,6 +233,88 @@ TEST(Drr, TheRunTraversalGivesTheVoxelByVoxelSumOnManyRays) {
   EXPECT_GT(mixed, 10);
 }
 
+// Bricks of one value in runs of two along every axis, the runs of
+// neighbouring columns of bricks a brick apart (the value is that of
+// (bx + by + bz) / 2, bx, by, bz a brick's indices), some with a voxel of
+// another value (a mixed brick inside a run), some air: steep rays leave a
+// run's column of bricks between two of its faces across the main axis,
+// where the run traversal moves on to the next column without a cut of its
+// own.
+volume::Volume Staggered() {
+  volume::Volume vol(Eigen::Vector3i(64, 56, 48), 0.5e-3);
+  for (int z = 0; z < 48; ++z)
+    for (int y = 0; y < 56; ++y)
+      for (int x = 0; x < 64; ++x) {
+        const int bx = x / 8, by = y / 8, bz = z / 8, block = (bx + by + bz) / 2;
+        if (block % 5 == 3) continue;  // air
+        volume::Voxel v = volume::MakeVoxel(block % 2 ? volume::Tissue::kSoftTissue : volume::Tissue::kCortical,
+                                            1.0 + 0.01 * (block % 7));
+        if ((7 * bx + 3 * by + bz) % 4 == 0 && x % 8 == 3 && y % 8 == 5 && z % 8 == 6)
+          v = volume::MakeVoxel(volume::Tissue::kCancellous, 0.4);
+        vol.Set({x, y, z}, v);
+      }
+  return vol;
+}
+
+TEST(Drr, SteepRaysThroughRunsOfBricksGiveTheVoxelByVoxelSum) {
+  const volume::Volume vol = Staggered();
+  const AttenuationModel m;
+  const auto table = MuTable(m);
+  const Vec3 centre = vol.ToWorld(0.5 * vol.extent_m());
+  uint32_t rng = 4242;
+  auto uniform = [&] {
+    rng = rng * 1664525u + 1013904223u;
+    return (rng >> 8) / 16777216.0;
+  };
+  int mixed = 0, runs = 0, hits = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const DrrIndex ix = BuildDrrIndex(vol, table, axis, 3);
+    for (const DrrIndex::Brick& b : ix.bricks) {
+      mixed += b.mu < 0.0f;
+      runs += b.mu > 0.0f && (b.aux & 0xFFu) > 1;
+    }
+    for (int k = 0; k < 400; ++k) {
+      Vec3 dir = Vec3::Zero();
+      dir[axis] = k % 2 ? 1.0 : -1.0;
+      dir[(axis + 1) % 3] = 0.99 * (2 * uniform() - 1);  // up to 45°: many columns of bricks a run
+      dir[(axis + 2) % 3] = 0.99 * (2 * uniform() - 1);
+      const Vec3 off = 10e-3 * Vec3(2 * uniform() - 1, 2 * uniform() - 1, 2 * uniform() - 1);
+      const Vec3 from = centre + off - 0.1 * dir.normalized(), to = centre + off + 0.1 * dir.normalized();
+      const double slow = LineIntegral(vol, {}, m, table, nullptr, from, to);
+      const double fast = LineIntegral(vol, {}, m, table, ix, from, to);
+      hits += slow > 0.0;
+      EXPECT_NEAR(fast, slow, 1e-6 * std::max(slow, 1e-3)) << "axis " << axis << " ray " << k;
+    }
+  }
+  EXPECT_GT(mixed, 10);
+  EXPECT_GT(runs, 10);
+  EXPECT_GT(hits, 1000);
+  // An image, rows handed out to 1 and 3 workers: the same floats, each its
+  // pixel's LineIntegral.
+  CArmGeometry g;
+  g.angles = ParsePose("RAO40,CRAN30");
+  g.columns = 72;
+  g.rows = 64;
+  g.detector_width_m = g.detector_height_m = 0.08;
+  g.isocentre_W = centre;
+  const Projector pr = MakeProjector(g, vol.X_WV());
+  const LineIntegralImage one = RenderLineIntegrals(pr, vol, {}, m, 1);
+  const LineIntegralImage three = RenderLineIntegrals(pr, vol, {}, m, 3);
+  EXPECT_EQ(one.value, three.value);
+  const DrrIndex ix = BuildDrrIndex(vol, table, MainAxis(vol, pr.d_W));
+  int bit_equal = 0, nonzero = 0;
+  for (int j = 0; j < pr.rows; ++j)
+    for (int i = 0; i < pr.columns; ++i) {
+      const Vec3 to = pr.DetectorPoint_W(i + 0.5, j + 0.5);
+      const double slow = LineIntegral(vol, {}, m, table, nullptr, pr.source_W, to);
+      EXPECT_NEAR(three.at(i, j), slow, 1e-6 * std::max(slow, 1e-3)) << i << " " << j;
+      bit_equal += three.at(i, j) == static_cast<float>(LineIntegral(vol, {}, m, table, ix, pr.source_W, to));
+      nonzero += three.at(i, j) > 0.0f;
+    }
+  EXPECT_EQ(bit_equal, pr.columns * pr.rows);
+  EXPECT_GT(nonzero, pr.columns * pr.rows / 4);
+}
+
 TEST(Drr, AnImageIsTheVoxelByVoxelOnesAndEachPixelItsLineIntegral) {
   const volume::Volume vol = Speckled();
   const AttenuationModel m;
