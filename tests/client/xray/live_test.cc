@@ -98,9 +98,10 @@ class LiveXrayE2E : public test::ServerFixture {
 TEST_F(LiveXrayE2E, TheHoleAndTheWireShowWhereTheSceneHasThemAndALateJoinerRendersTheSameImage) {
   auto a = Xray("xray-a");
   ASSERT_TRUE(a->WaitForLine("live as", 20s)) << a->output();
-  // The servo waits 6 s: the first image is of the pristine hand.
+  // The servo waits 10 s: the first image is of the pristine hand (room for
+  // a sanitizer build on a loaded 2-core machine to mirror the volume first).
   auto server = std::make_unique<Subprocess>(std::vector<std::string>{
-      test::BinPath("kwsim-server"), "--scenario", scenario_, "--clock", "virtual", "--start-after", "6", "--linger", "60"});
+      test::BinPath("kwsim-server"), "--scenario", scenario_, "--clock", "virtual", "--start-after", "10", "--linger", "60"});
   ASSERT_TRUE(server->WaitForLine("serving DDS; the servo starts", 30s)) << server->output();
   dds::Participant p({domain_, "", "test"});
   client::SessionMirror mirror(p);
