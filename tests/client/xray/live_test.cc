@@ -140,8 +140,13 @@ TEST_F(LiveXrayE2E, TheHoleAndTheWireShowWhereTheSceneHasThemAndALateJoinerRende
   ASSERT_EQ(mirror.status()->edit_seq, mirror.newest_edit_seq());
   ASSERT_TRUE(req_w.WaitForReaders(2, 20s));
   req_w.Write(ApRequest(2));
-  const auto after_a = Collect(img_r, 1, 20s, mine(2, "xray-a"));
-  const auto after_b = Collect(img_r, 1, 30s, mine(2, "xray-b"));
+  // Both answers in one collection: either may come first (Collect drops
+  // what it does not want).
+  const auto after = Collect(img_r, 2, 40s, [](const kwsim_XrayImage& m) {
+    return std::string(m.requester_id) == "test-dataset" && m.request_id == 2;
+  });
+  std::vector<Image> after_a, after_b;
+  for (const Image& im : after) (std::string(im.meta.source_id) == "xray-a" ? after_a : after_b).push_back(im);
   ASSERT_EQ(after_a.size(), 1u) << a->output();
   ASSERT_EQ(after_b.size(), 1u) << b->output();
   const uint64_t server_hash = mirror.status()->volume_hash;
