@@ -159,6 +159,10 @@ void LiveXray::TakeRequests() {
         g.rows = r.geometry.rows;
         if (r.geometry.isocentre_given) job.isocentre_W = FromIdl(r.geometry.isocentre_m);
         g.ValidateOrThrow();
+        const double pu = g.detector_width_m / g.columns, pv = g.detector_height_m / g.rows;
+        if (std::abs(pu - pv) > 1e-9 * std::max(pu, pv))
+          throw std::invalid_argument("XrayRequest.geometry: pixels " + std::to_string(pu * 1e3) + " x " +
+                                      std::to_string(pv * 1e3) + " mm are not square (XrayImage has one pixel spacing)");
         if (job.isocentre_W && !job.isocentre_W->allFinite())
           throw std::invalid_argument("XrayRequest.geometry.isocentre_m: not finite");
       }

@@ -108,12 +108,20 @@ TEST_F(LiveXrayE2E, TheHoleAndTheWireShowWhereTheSceneHasThemAndALateJoinerRende
   dds::Writer<kwsim_XrayRequest> req_w(p);
   dds::Reader<kwsim_XrayImage> img_r(p);
   ASSERT_TRUE(req_w.WaitForReaders(1, 20s));
-  req_w.Write(ApRequest(1));
   auto mine = [](uint64_t id, const char* source) {
     return [id, source](const kwsim_XrayImage& m) {
       return std::string(m.requester_id) == "test-dataset" && m.request_id == id && std::string(m.source_id) == source;
     };
   };
+  // Bad requests are dropped, each named; the next good one is answered.
+  kwsim_XrayRequest bad = ApRequest(101);
+  bad.carm_angles_rad[0] = std::nan("");
+  bad.view = kwsim_XRAY_CUSTOM;
+  req_w.Write(bad);
+  bad = ApRequest(102);
+  bad.geometry.rows = 100;  // 2 mm x 0.78 mm pixels
+  req_w.Write(bad);
+  req_w.Write(ApRequest(1));
   const auto before = Collect(img_r, 1, 10s, mine(1, "xray-a"));
   ASSERT_EQ(before.size(), 1u) << a->output();
   EXPECT_EQ(before[0].meta.volume_edit_seq, 0u);  // pristine: no edit yet
@@ -217,6 +225,9 @@ TEST_F(LiveXrayE2E, TheHoleAndTheWireShowWhereTheSceneHasThemAndALateJoinerRende
   b->Kill(SIGTERM);
   EXPECT_EQ(a->Wait(10s), 0);
   EXPECT_EQ(b->Wait(10s), 0);
+  // a answered requests 1 and 2 and dropped the two bad ones (b joined after them).
+  EXPECT_NE(a->output().find("2 requests, 2 rejected"), std::string::npos) << a->output();
+  EXPECT_NE(b->output().find("1 requests, 0 rejected"), std::string::npos) << b->output();
 }
 
 TEST_F(LiveXrayE2E, ShotsAndTheHeldPedalCountExposureAndAReleasedOrSilentPedalStopsTheBeam) {
