@@ -111,10 +111,10 @@ const LineIntegralImage& FrameCache::Update(const Projector& pr, const volume::V
 }
 
 LineIntegralImage WithWires(const LineIntegralImage& volume_image, const Projector& pr, const volume::Volume& vol,
-                            std::span<const WireCylinder> wires, const AttenuationModel& model) {
+                            std::span<const WireCylinder> wires, const AttenuationModel& model,
+                            const std::array<float, 65536>& mu) {
   LineIntegralImage out = volume_image;
   if (wires.empty()) return out;
-  const auto mu = std::make_unique<std::array<float, 65536>>(MuTable(model));
   for (const WireCylinder& w : wires) {
     // The cylinder's axis-aligned box contains it; its projection contains the wire's.
     std::array<Vec3, 8> corners;
@@ -127,7 +127,7 @@ LineIntegralImage WithWires(const LineIntegralImage& volume_image, const Project
     for (int j = j0; j <= j1; ++j)
       for (int i = i0; i <= i1; ++i)
         out.value[static_cast<size_t>(j) * static_cast<size_t>(pr.columns) + static_cast<size_t>(i)] +=
-            static_cast<float>(WireLineIntegral(vol, one, model, *mu, pr.source_W, pr.DetectorPoint_W(i + 0.5, j + 0.5)));
+            static_cast<float>(WireLineIntegral(vol, one, model, mu, pr.source_W, pr.DetectorPoint_W(i + 0.5, j + 0.5)));
   }
   return out;
 }

@@ -43,6 +43,8 @@ class FrameCache {
   // The next Update renders in full (a new attempt or session: another volume).
   void Invalidate() { valid_ = false; }
   const FrameCacheStats& last() const { return stats_; }
+  // μ per voxel value for this cache's model (MuTable), built once.
+  const std::array<float, 65536>& mu_table() const { return *mu_; }
 
  private:
   bool SameView(const Projector& p, const volume::Volume& v) const;
@@ -63,6 +65,7 @@ class FrameCache {
 // `volume_image` plus every wire's steel (less what it displaces) on the
 // pixels its chord can reach; the same sum RenderLineIntegrals gives.
 LineIntegralImage WithWires(const LineIntegralImage& volume_image, const Projector& projector, const volume::Volume& volume,
-                            std::span<const WireCylinder> wires, const AttenuationModel& model);
+                            std::span<const WireCylinder> wires, const AttenuationModel& model,
+                            const std::array<float, 65536>& mu_table);
 
 }  // namespace kwsim::xray

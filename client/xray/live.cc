@@ -84,8 +84,7 @@ struct LiveXray::Endpoints {
 };
 
 LiveXray::LiveXray(const dds::Participant& participant, LiveOptions options)
-    : participant_(participant),
-      options_(std::move(options)),
+    : options_(std::move(options)),
       mirror_(participant),
       dds_(std::make_unique<Endpoints>(participant)),
       t0_(std::chrono::steady_clock::now()) {
@@ -211,7 +210,6 @@ void LiveXray::Step(std::chrono::milliseconds wait) {
   if (!shots_.empty()) {
     const Job job = std::move(shots_.front());
     shots_.pop_front();
-    counters_ = CountShot(counters_, options_.exposure);
     Render(job);
   } else if (fluoro && now >= next_frame_s_) {
     Job job;
@@ -219,7 +217,6 @@ void LiveXray::Step(std::chrono::milliseconds wait) {
     job.view = pedal_.view;
     job.angles = pedal_.angles;
     job.geometry = options_.geometry;
-    counters_ = CountFluoroFrame(counters_, options_.exposure);
     Render(job);
     // Pulses on a fixed grid; one that rendering made us miss is skipped.
     const double period = 1.0 / options_.fluoro_rate_hz;
@@ -255,7 +252,7 @@ void LiveXray::Render(const Job& job) {
     const LineIntegralImage& volume_only = cache_.Update(pr, vol, pending_bricks_, threads);
     pending_bricks_.clear();
     if (cache_.last().full) ++figures_.full_renders;
-    li = WithWires(volume_only, pr, vol, wires, AttenuationModel{});
+    li = WithWires(volume_only, pr, vol, wires, AttenuationModel{}, cache_.mu_table());
   }
   cv::Mat picture;
   LookOptions look = options_.look;
@@ -272,6 +269,9 @@ void LiveXray::Render(const Job& job) {
     return;
   }
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  // Counted once the image exists (a failed encoding exposes nobody).
+  if (job.mode == kwsim_XRAY_MODE_SHOT) counters_ = CountShot(counters_, options_.exposure);
+  if (job.mode == kwsim_XRAY_MODE_FLUORO) counters_ = CountFluoroFrame(counters_, options_.exposure);
 
   kwsim_XrayImage m{};
   CopyText(m.source_id, options_.source_id);

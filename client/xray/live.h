@@ -163,7 +163,6 @@ class LiveXray {
   void Render(const Job& job);
   void Save(const Job& job, const cv::Mat& picture, const CArmGeometry& g);
 
-  const dds::Participant& participant_;
   LiveOptions options_;
   client::SessionMirror mirror_;
   std::unique_ptr<Endpoints> dds_;

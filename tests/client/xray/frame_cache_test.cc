@@ -118,7 +118,7 @@ TEST(FrameCache, WiresAddedAfterwardsGiveTheSumsOfARenderWithThem) {
   const Vec3 c = f.vol.ToWorld(0.5 * f.vol.extent_m());
   const std::vector<WireCylinder> wires = {{c + Vec3(-0.03, -0.01, 0.02), c + Vec3(0.01, 0.005, -0.004), 0.8e-3},
                                            {c + Vec3(0.0, 0.03, 0.03), c + Vec3(0.0, 0.02, 0.0), 0.55e-3}};
-  const LineIntegralImage composed = WithWires(cache.Update(f.pr, f.vol, {}, 2), f.pr, f.vol, wires, AttenuationModel{});
+  const LineIntegralImage composed = WithWires(cache.Update(f.pr, f.vol, {}, 2), f.pr, f.vol, wires, AttenuationModel{}, cache.mu_table());
   const LineIntegralImage fresh = RenderLineIntegrals(f.pr, f.vol, wires, AttenuationModel{}, 2);
   double worst = 0.0, steel = 0.0;
   for (size_t k = 0; k < fresh.value.size(); ++k) {
