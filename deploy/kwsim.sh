@@ -23,6 +23,7 @@ PACKAGES=(
   cyclonedds-dev cyclonedds-tools
   libbullet-dev libeigen3-dev libopencv-dev libzstd-dev libgdcm-dev libgdcm-tools
   plastimatch
+  libglfw3-dev libimgui-dev xvfb xauth
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )

@@ -224,6 +224,26 @@ struct BrickStates {
   }
 };
 
+// The 3×3×3 Sobel gradient of the indicator at footprint voxel c: the
+// derivative counterpart of the 1-2-1 smoothing (weights 1-2-1 across,
+// −1 0 +1 along the axis), in indicator units per voxel.
+Vec3 SobelGradient(const std::vector<uint8_t>& ind, int V, const Eigen::Vector3i& c) {
+  static constexpr int kW[3] = {1, 2, 1};
+  auto at = [&](int x, int y, int z) {
+    return static_cast<int>(ind[static_cast<size_t>(x + V * (y + V * z))]);
+  };
+  int gx = 0, gy = 0, gz = 0;
+  for (int a = -1; a <= 1; ++a) {
+    for (int b = -1; b <= 1; ++b) {
+      const int w = kW[a + 1] * kW[b + 1];
+      gx += w * (at(c.x() + 1, c.y() + a, c.z() + b) - at(c.x() - 1, c.y() + a, c.z() + b));
+      gy += w * (at(c.x() + a, c.y() + 1, c.z() + b) - at(c.x() + a, c.y() - 1, c.z() + b));
+      gz += w * (at(c.x() + a, c.y() + b, c.z() + 1) - at(c.x() + a, c.y() + b, c.z() - 1));
+    }
+  }
+  return Vec3(gx, gy, gz);
+}
+
 int CeilDiv(int a, int b) {  // b > 0
   return a >= 0 ? (a + b - 1) / b : -((-a) / b);
 }
@@ -235,7 +255,7 @@ void CheckStride(int stride) {
 }
 
 TriangleMesh Extract(const Volume& vol, TissueMask labels, int s, const Eigen::Vector3i& a_lo,
-                     const Eigen::Vector3i& a_hi) {
+                     const Eigen::Vector3i& a_hi, bool with_normals) {
   const CaseTable& table = Table();
   const Eigen::Vector3i dims = vol.dims_vox();
   const double h = vol.voxel_size_m();
@@ -335,6 +355,17 @@ TriangleMesh Extract(const Volume& vol, TissueMask labels, int s, const Eigen::V
                     Vec3 q = (p0.cast<double>() * s).array() + 0.5;
                     q[E.axis] += t * s;
                     mesh.vertices_m.push_back(q * h);
+                    if (with_normals) {
+                      // −∇ of the 1-2-1 field at both lattice ends (a 3×3×3
+                      // Sobel of the indicator: the same voxels the field
+                      // reads), interpolated like the position.
+                      const Eigen::Vector3i l0 = (p0 - a0) * s + Eigen::Vector3i::Ones();
+                      Eigen::Vector3i l1 = l0;
+                      l1[E.axis] += s;
+                      const Vec3 g = (1.0 - t) * SobelGradient(ind, V, l0) + t * SobelGradient(ind, V, l1);
+                      const double n = g.norm();
+                      mesh.normals.push_back(n > 0.0 ? Vec3(-g / n) : Vec3::Zero());
+                    }
                   }
                   vid[static_cast<size_t>(e)] = it->second;
                 }
@@ -357,14 +388,15 @@ Eigen::Vector3i LatticeEnd(const Volume& vol, int s) {
 
 }  // namespace
 
-TriangleMesh ExtractSurface(const Volume& volume, TissueMask labels, int stride_vox) {
+TriangleMesh ExtractSurface(const Volume& volume, TissueMask labels, int stride_vox, bool with_normals) {
   CheckStride(stride_vox);
   return Extract(volume, labels, stride_vox, Eigen::Vector3i::Constant(-1),
-                 LatticeEnd(volume, stride_vox) - Eigen::Vector3i::Ones());
+                 LatticeEnd(volume, stride_vox) - Eigen::Vector3i::Ones(), with_normals);
 }
 
 TriangleMesh ExtractSurfaceInBricks(const Volume& volume, TissueMask labels, int stride_vox,
-                                    const Eigen::Vector3i& brick_min, const Eigen::Vector3i& brick_max) {
+                                    const Eigen::Vector3i& brick_min, const Eigen::Vector3i& brick_max,
+                                    bool with_normals) {
   CheckStride(stride_vox);
   const Eigen::Vector3i nb = volume.brick_dims();
   if ((brick_min.array() < 0).any() || (brick_max.array() >= nb.array()).any() ||
@@ -383,7 +415,7 @@ TriangleMesh ExtractSurfaceInBricks(const Volume& volume, TissueMask labels, int
     hi[d] = std::min(end[d] - 1, CeilDiv(kBrickEdge * (brick_max[d] + 1), s) - 1);
   }
   if ((lo.array() > hi.array()).any()) return {};
-  return Extract(volume, labels, s, lo, hi);
+  return Extract(volume, labels, s, lo, hi, with_normals);
 }
 
 BrickBox BricksReading(const Volume& volume, int stride_vox, const Eigen::Vector3i& brick) {
@@ -423,6 +455,8 @@ TriangleMesh Transformed(const TriangleMesh& mesh, const Pose& X) {
   out.indices = mesh.indices;
   out.vertices_m.reserve(mesh.vertices_m.size());
   for (const Vec3& p : mesh.vertices_m) out.vertices_m.push_back(X.Apply(p));
+  out.normals.reserve(mesh.normals.size());
+  for (const Vec3& n : mesh.normals) out.normals.push_back(X.q * n);
   return out;
 }
 

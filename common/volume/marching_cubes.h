@@ -40,11 +40,16 @@ namespace kwsim::volume {
 struct TriangleMesh {
   std::vector<Vec3> vertices_m;   // volume frame V
   std::vector<uint32_t> indices;  // 3 per triangle
+  // With with_normals: per vertex, the unit outward normal −∇f (a Sobel of
+  // the voxels the field reads, interpolated along the edge like the
+  // vertex), so it depends on the voxels alone and is the same on both
+  // sides of a brick seam; zero where the gradient vanishes. Else empty.
+  std::vector<Vec3> normals;
   size_t triangle_count() const { return indices.size() / 3; }
 };
 
 // The whole volume. Throws std::invalid_argument unless 1 <= stride_vox <= 16.
-TriangleMesh ExtractSurface(const Volume& volume, TissueMask labels, int stride_vox);
+TriangleMesh ExtractSurface(const Volume& volume, TissueMask labels, int stride_vox, bool with_normals = false);
 
 // The cells owned by the bricks in [brick_min, brick_max] (inclusive brick
 // coordinates; a cell belongs to the brick holding its lowest lattice point).
@@ -53,7 +58,8 @@ TriangleMesh ExtractSurface(const Volume& volume, TissueMask labels, int stride_
 // seams, so a client replaces the chunks whose bricks a VoxelEdit names.
 // Throws std::invalid_argument for a bad stride or an empty/outside box.
 TriangleMesh ExtractSurfaceInBricks(const Volume& volume, TissueMask labels, int stride_vox,
-                                    const Eigen::Vector3i& brick_min, const Eigen::Vector3i& brick_max);
+                                    const Eigen::Vector3i& brick_min, const Eigen::Vector3i& brick_max,
+                                    bool with_normals = false);
 
 // The bricks whose cells read a voxel of `brick` (a cell reads up to
 // stride + 1 voxels past its lowest lattice point and one before it): the

@@ -1,4 +1,6 @@
 # Tests of the client library and the clients, against the real kwsim-server.
-add_subdirectory(core)
-add_subdirectory(observe)
-add_subdirectory(xray)
+foreach(dir core observe xray gl display gui desk)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -1,4 +1,4 @@
-add_library(kwsim_test_support STATIC subprocess.cc stall_probe.cc)
+add_library(kwsim_test_support STATIC subprocess.cc stall_probe.cc xvfb.cc)
 target_include_directories(kwsim_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(kwsim_test_support PUBLIC Threads::Threads PRIVATE kwsim_warnings)
 

@@ -227,5 +227,51 @@ TEST(MarchingCubes, BrickRegionsPartitionTheMeshAndRemeshAfterErosion) {
   }
 }
 
+TEST(MarchingCubes, NormalsPointOutOfTheSetAndAgreeAcrossBrickSeams) {
+  // A ball: the outward normal at a surface point is its radial direction.
+  const double r = 8.2 * kMm;
+  const Vec3 c = Vec3(11.7, 12.2, 10.9) * kMm;
+  const Volume v = Sphere(c, r, 1e-3, 23);
+  const TriangleMesh m = ExtractSurface(v, kBoneMask, 1, /*with_normals=*/true);
+  ASSERT_EQ(m.normals.size(), m.vertices_m.size());
+  EXPECT_TRUE(ExtractSurface(v, kBoneMask, 1).normals.empty());
+  double worst = 1.0, sum = 0.0;
+  for (size_t i = 0; i < m.vertices_m.size(); ++i) {
+    ASSERT_NEAR(m.normals[i].norm(), 1.0, 1e-12) << "vertex " << i;
+    const double cosine = m.normals[i].dot((m.vertices_m[i] - c).normalized());
+    worst = std::min(worst, cosine);
+    sum += cosine;
+  }
+  // A voxelised ball of 8 voxels' radius (staircase faces): within 25°
+  // everywhere, 10° on average (measured 18.7° and 7.4°).
+  std::printf("normals vs radius: worst cos %.3f, mean cos %.4f\n", worst, sum / m.vertices_m.size());
+  EXPECT_GT(worst, std::cos(25.0 * M_PI / 180.0));
+  EXPECT_GT(sum / m.vertices_m.size(), std::cos(10.0 * M_PI / 180.0));
+  // Extracted per brick, a vertex on a seam gets the same normal from both
+  // chunks as from the whole-volume extraction.
+  std::map<std::tuple<double, double, double>, Vec3> whole;
+  for (size_t i = 0; i < m.vertices_m.size(); ++i) {
+    whole[{m.vertices_m[i].x(), m.vertices_m[i].y(), m.vertices_m[i].z()}] = m.normals[i];
+  }
+  size_t compared = 0;
+  for (int32_t id = 0; id < v.brick_count(); ++id) {
+    const Eigen::Vector3i b = v.BrickCoords(id);
+    const TriangleMesh chunk = ExtractSurfaceInBricks(v, kBoneMask, 1, b, b, true);
+    ASSERT_EQ(chunk.normals.size(), chunk.vertices_m.size());
+    for (size_t i = 0; i < chunk.vertices_m.size(); ++i) {
+      const auto it = whole.find({chunk.vertices_m[i].x(), chunk.vertices_m[i].y(), chunk.vertices_m[i].z()});
+      ASSERT_NE(it, whole.end());
+      ASSERT_EQ(it->second, chunk.normals[i]) << "brick " << id << " vertex " << i;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, m.vertices_m.size());  // seam vertices counted twice
+  // Transformed rotates the normals with the vertices.
+  const Pose X{Vec3(0.1, 0.0, 0.0), Quat(Eigen::AngleAxisd(M_PI / 2, Vec3::UnitZ()))};
+  const TriangleMesh t = Transformed(m, X);
+  ASSERT_EQ(t.normals.size(), m.normals.size());
+  EXPECT_NEAR((t.normals[0] - X.q * m.normals[0]).norm(), 0.0, 1e-12);
+}
+
 }  // namespace
 }  // namespace kwsim::volume
