@@ -79,6 +79,9 @@ int main(int argc, char** argv) {
   fluoro->add_option("--seconds", pedal_s, "how long (default 1)")->check(CLI::Range(0.0, 600.0));
   fluoro->add_option("--view", view, "as for xray-shot");
   fluoro->add_option("--xray-clients", xray_clients, "as for xray-shot")->check(CLI::Range(0, 16));
+  std::string trainee;
+  auto* start = app.add_subcommand("start", "start the servo of a server run with --wait-for-start");
+  start->add_option("--trainee", trainee, "trainee id (at most 64 characters; ServerStatus.trainee_id)");
   auto* reset = app.add_subcommand("reset", "back to Free with a fresh volume (a new attempt)");
   std::string scenario;
   auto* load = app.add_subcommand("load-scenario", "load a scenario file, or 'default'");
@@ -103,6 +106,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "kwsim-command: no server within %.1f s (domain %u)\n", timeout_s, p.domain_id());
       return 3;
     }
+    if (*start) return Report(cc.Send(client::CommandClient::StartSession(trainee), timeout), "start");
     if (*reset) return Report(cc.Send(client::CommandClient::Reset(), timeout), "reset");
     if (*load) return Report(cc.Send(client::CommandClient::LoadScenario(scenario), timeout), "load-scenario");
     if (*set) return Report(cc.Send(client::CommandClient::SetParameter(name, value), timeout), "set");

@@ -142,6 +142,13 @@ kwsim_Command CommandClient::FluoroPedal(bool pressed) {
   return c;
 }
 
+kwsim_Command CommandClient::StartSession(const std::string& trainee_id) {
+  kwsim_Command c{};
+  c.kind = kwsim_COMMAND_START_SESSION;
+  std::snprintf(c.text, sizeof c.text, "%s", trainee_id.c_str());
+  return c;
+}
+
 kwsim_Command CommandClient::Reset() {
   kwsim_Command c{};
   c.kind = kwsim_COMMAND_RESET;

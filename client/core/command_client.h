@@ -66,6 +66,9 @@ class CommandClient {
   // Pressed: repeat at least every second while held (an X-ray client
   // releases a pedal it has not heard of for 1 s: a dead GUI stops the beam).
   static kwsim_Command FluoroPedal(bool pressed);
+  // Starts the servo of a server run with --wait-for-start; the trainee id
+  // (at most 64 characters, may be empty) goes into ServerStatus.trainee_id.
+  static kwsim_Command StartSession(const std::string& trainee_id);
   static kwsim_Command Reset();
   static kwsim_Command LoadScenario(const std::string& path_or_default);
   static kwsim_Command SetParameter(const std::string& name, double value_si);

@@ -115,6 +115,11 @@ ValidationError ValidateCommand(const kwsim_Command& c) {
       if (!(c.value == 0.0 || c.value == 1.0))
         return "Command.value: " + Str(c.value) + " for FLUORO_PEDAL, expected 1 (pressed) or 0 (released)";
       return std::nullopt;
+    case kwsim_COMMAND_START_SESSION: {
+      const size_t n = strnlen(c.text, sizeof c.text);
+      if (n > 64) return "Command.text: trainee id of " + Str(static_cast<double>(n)) + " characters, at most 64";
+      return std::nullopt;
+    }
     case kwsim_COMMAND_RESET:
       return std::nullopt;
     case kwsim_COMMAND_LOAD_SCENARIO:

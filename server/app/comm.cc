@@ -227,6 +227,23 @@ struct CommBridge::Impl {
       case kwsim_COMMAND_FLUORO_PEDAL:  // for the X-ray clients too
         Reply(c.command_id, client, true, "");
         return;
+      case kwsim_COMMAND_START_SESSION: {
+        std::string reason;
+        {
+          std::lock_guard lock(start_mutex);
+          if (!start_accepting) {
+            reason = "this server starts by itself; START_SESSION needs a server run with --wait-for-start";
+          } else if (start_requested) {
+            reason = "the session has already started";
+          } else {
+            start_requested = true;
+            trainee_id = std::string(c.text, strnlen(c.text, sizeof c.text));
+          }
+        }
+        if (reason.empty()) start_cv.notify_one();
+        Reply(c.command_id, client, reason.empty(), reason);
+        return;
+      }
       case kwsim_COMMAND_RESET:
       case kwsim_COMMAND_LOAD_SCENARIO:
       case kwsim_COMMAND_SET_PARAMETER: {
@@ -513,6 +530,15 @@ struct CommBridge::Impl {
     st.toolstate_dropped = s.tool_dropped;
     st.dropped_samples = s.dropped;
     st.stopping = stopping;
+    switch (static_cast<ServoPhase>(phase.load())) {
+      case ServoPhase::kWaiting: st.phase = kwsim_SERVO_WAITING; break;
+      case ServoPhase::kRunning: st.phase = kwsim_SERVO_RUNNING; break;
+      case ServoPhase::kFinished: st.phase = kwsim_SERVO_FINISHED; break;
+    }
+    {
+      std::lock_guard lock(start_mutex);
+      Text(st.trainee_id, trainee_id);
+    }
     status_w.Write(st);
   }
 
@@ -605,6 +631,12 @@ struct CommBridge::Impl {
   uint64_t device_seq = 0;
   uint64_t rejected_device_samples = 0;
   uint64_t xray_requests = 0;
+  std::atomic<int> phase{static_cast<int>(ServoPhase::kWaiting)};
+  std::mutex start_mutex;  // COMMAND_START_SESSION (receiver thread) -> main thread
+  std::condition_variable start_cv;
+  bool start_accepting = false;
+  bool start_requested = false;
+  std::string trainee_id;
   std::atomic<uint64_t> published{0};
   std::atomic<bool> scene_dirty{false};
   std::atomic<bool> stop{false};
@@ -645,6 +677,18 @@ bool CommBridge::WaitControl(ControlRequest* out, std::chrono::milliseconds time
   if (!impl_->control_cv.wait_for(lock, timeout, [&] { return !impl_->control.empty(); })) return false;
   *out = impl_->control.front();
   impl_->control.pop_front();
+  return true;
+}
+
+void CommBridge::SetPhase(ServoPhase phase) {
+  impl_->phase.store(static_cast<int>(phase));  // the next 1 Hz ServerStatus carries it
+}
+
+bool CommBridge::WaitStartSession(std::string* trainee_id, std::chrono::milliseconds timeout) {
+  std::unique_lock lock(impl_->start_mutex);
+  impl_->start_accepting = true;
+  if (!impl_->start_cv.wait_for(lock, timeout, [&] { return impl_->start_requested; })) return false;
+  *trainee_id = impl_->trainee_id;
   return true;
 }
 

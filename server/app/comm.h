@@ -51,6 +51,9 @@ struct ControlRequest {
   std::string client_id;
 };
 
+// Where the servo is in the run (ServerStatus.phase).
+enum class ServoPhase { kWaiting, kRunning, kFinished };
+
 class CommBridge {
  public:
   CommBridge(const CommOptions& options, const sim::SimModel& model, const sim::SimState& state, ServoLoop& servo);
@@ -68,6 +71,12 @@ class CommBridge {
   // LOAD_SCENARIO with the new model, state and servo). Stops the threads,
   // publishes the new Scene and volume, and starts them on `servo`.
   void Republish(const sim::SimModel& model, const sim::SimState& state, ServoLoop& servo);
+  // Any thread.
+  void SetPhase(ServoPhase phase);
+  // Main thread, --wait-for-start: from the first call on COMMAND_START_SESSION
+  // is accepted (once); waits up to `timeout` for it. True: it came, with the
+  // trainee id (may be empty) in *trainee_id.
+  bool WaitStartSession(std::string* trainee_id, std::chrono::milliseconds timeout);
   uint64_t volume_hash() const { return volume_hash_.load(); }
   uint64_t toolstate_published() const { return toolstate_published_.load(); }
 

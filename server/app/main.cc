@@ -43,6 +43,7 @@ struct Options {
   bool print_scenario = false;
   double linger_s = 0.0;
   double start_after_s = 0.0;
+  bool wait_for_start = false;
   double spin_us = 100.0;
 };
 
@@ -96,6 +97,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 900.0));
   app.add_option("--linger", o.linger_s, "keep serving DDS this long after the run (late joiners, instructors)")
       ->check(CLI::Range(0.0, 3600.0));
+  app.add_flag("--wait-for-start", o.wait_for_start,
+               "serve DDS and hold the servo until a COMMAND_START_SESSION (the GUI's Start, kwsim-command start)");
   app.add_option("--start-after", o.start_after_s,
                  "serve DDS (Scene, volume, commands) this long before the servo starts: clients join first, "
                  "an X-ray client takes its shots before drilling")
@@ -185,7 +188,15 @@ int main(int argc, char** argv) {
               model->scenario.source.c_str(), o.device.c_str(), o.clock.c_str(),
               duration > 0 ? (std::to_string(duration) + " s").c_str() : "until stopped");
   std::fflush(stdout);
-  if (o.start_after_s > 0 && comm) {
+  if (o.wait_for_start && comm) {
+    std::printf("kwsim-server: serving DDS; the servo starts on COMMAND_START_SESSION (kwsim-gui, kwsim-command start)\n");
+    std::fflush(stdout);
+    std::string trainee;
+    while (!g_stop && !comm->WaitStartSession(&trainee, std::chrono::milliseconds(100))) {
+    }
+    if (!g_stop) std::printf("kwsim-server: session started%s%s\n", trainee.empty() ? "" : " by trainee ", trainee.c_str());
+    std::fflush(stdout);
+  } else if (o.start_after_s > 0 && comm) {
     std::printf("kwsim-server: serving DDS; the servo starts in %.1f s\n", o.start_after_s);
     std::fflush(stdout);
     const auto start_at = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -194,6 +205,7 @@ int main(int argc, char** argv) {
   }
   const auto wall0 = std::chrono::steady_clock::now();
   servo->Start(ticks);
+  if (comm) comm->SetPhase(server::ServoPhase::kRunning);
   if (clock == server::ClockMode::kRealtime) {
     const auto& sch = servo->scheduling();
     std::printf("kwsim-server: real-time scheduling %s, memory %s%s%s\n", sch.realtime_granted ? "granted" : "NOT granted",
@@ -243,6 +255,7 @@ int main(int argc, char** argv) {
     comm->Republish(*model, *state, *servo);
     old_servo.reset();
     servo->Start(ticks);
+    comm->SetPhase(server::ServoPhase::kRunning);
   };
   while (!g_stop) {
     if (!lingering && !servo->running()) {
@@ -252,6 +265,7 @@ int main(int argc, char** argv) {
       drain_events();
       wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
       if (!comm || o.linger_s <= 0) break;
+      comm->SetPhase(server::ServoPhase::kFinished);
       std::printf("kwsim-server: run done; serving DDS for %.1f s more\n", o.linger_s);
       std::fflush(stdout);
       lingering = true;

@@ -129,13 +129,16 @@ TEST_F(ServerE2E, MalformedCommandsAreRejectedWithReasonsAndTheServoGoesOn) {
   send(3, kwsim_COMMAND_SET_PARAMETER, "thrust_scale", std::nan(""));
   send(4, kwsim_COMMAND_ALIGN_WIRE, "", 0);  // no discarded wire yet
   send(5, kwsim_COMMAND_SET_PARAMETER, "thrust_scale", 2.5);  // valid
+  send(6, kwsim_COMMAND_START_SESSION, "trainee-1", 0);  // this server starts by itself
   std::map<uint64_t, std::pair<int, std::string>> replies;
   const auto end = std::chrono::steady_clock::now() + 20s;
-  while (replies.size() < 5 && std::chrono::steady_clock::now() < end)
+  while (replies.size() < 6 && std::chrono::steady_clock::now() < end)
     reply_r.WaitTakeEach([&](const kwsim_CommandReply& r, const dds::SampleInfo&) {
       replies[r.command_id] = {r.status, r.reason};
     }, 100ms);
-  ASSERT_EQ(replies.size(), 5u);
+  ASSERT_EQ(replies.size(), 6u);
+  EXPECT_EQ(replies[6].first, kwsim_COMMAND_REJECTED);
+  EXPECT_NE(replies[6].second.find("--wait-for-start"), std::string::npos) << replies[6].second;
   EXPECT_EQ(replies[1].first, kwsim_COMMAND_REJECTED);
   EXPECT_NE(replies[1].second.find("thrust_scale"), std::string::npos) << replies[1].second;
   EXPECT_NE(replies[1].second.find("9"), std::string::npos);
@@ -158,6 +161,70 @@ TEST_F(ServerE2E, MalformedCommandsAreRejectedWithReasonsAndTheServoGoesOn) {
   std::printf("[e2e] ticks %llu in %.2f s of wall time\n", static_cast<unsigned long long>(j["ticks"].get<uint64_t>()),
               j["wall_time_s"].get<double>());
   EXPECT_GE(j["ticks"].get<uint64_t>(), 7900u);  // 8 s at 1 kHz, despite the commands
+}
+
+TEST_F(ServerE2E, WaitForStartHoldsTheServoUntilStartSessionWhichNamesTheTrainee) {
+  Subprocess server({test::BinPath("kwsim-server"), "--scenario", scenario_, "--clock", "realtime", "--duration", "2",
+                     "--wait-for-start", "--linger", "4"});
+  ASSERT_TRUE(server.WaitForLine("COMMAND_START_SESSION", 60s)) << server.output();
+  dds::Participant p({domain_, "", "gui"});
+  dds::Writer<kwsim_Command> cmd_w(p);
+  dds::Reader<kwsim_CommandReply> reply_r(p);
+  dds::Reader<kwsim_ServerStatus> status_r(p);
+  ASSERT_TRUE(cmd_w.WaitForReaders(1, 20s));
+  ASSERT_TRUE(reply_r.WaitForWriters(1, 20s));
+  // Until the start: phase WAITING, no tick, over two 1 Hz samples.
+  std::vector<kwsim_ServerStatus> waiting;
+  for (auto end = std::chrono::steady_clock::now() + 10s; waiting.size() < 2 && std::chrono::steady_clock::now() < end;) {
+    status_r.WaitTakeEach([&](const kwsim_ServerStatus& s, const dds::SampleInfo&) { waiting.push_back(s); }, 100ms);
+  }
+  ASSERT_GE(waiting.size(), 2u);
+  for (const auto& s : waiting) {
+    EXPECT_EQ(s.phase, kwsim_SERVO_WAITING);
+    EXPECT_EQ(s.ticks, 0u);
+    EXPECT_STREQ(s.trainee_id, "");
+  }
+  auto send = [&](uint64_t id) {
+    kwsim_Command c{};
+    std::snprintf(c.client_id, sizeof c.client_id, "test-gui");
+    c.command_id = id;
+    c.kind = kwsim_COMMAND_START_SESSION;
+    std::snprintf(c.text, sizeof c.text, "trainee-7");
+    cmd_w.Write(c);
+  };
+  send(1);
+  send(2);  // a second press
+  std::map<uint64_t, std::pair<int, std::string>> replies;
+  for (auto end = std::chrono::steady_clock::now() + 10s; replies.size() < 2 && std::chrono::steady_clock::now() < end;) {
+    reply_r.WaitTakeEach([&](const kwsim_CommandReply& r, const dds::SampleInfo&) {
+      replies[r.command_id] = {r.status, r.reason};
+    }, 100ms);
+  }
+  ASSERT_EQ(replies.size(), 2u);
+  EXPECT_EQ(replies[1].first, kwsim_COMMAND_ACCEPTED) << replies[1].second;
+  EXPECT_EQ(replies[2].first, kwsim_COMMAND_REJECTED);
+  EXPECT_NE(replies[2].second.find("already started"), std::string::npos) << replies[2].second;
+  // Running with the trainee's id, then finished while the server lingers.
+  bool running = false, finished = false;
+  uint64_t ticks = 0;
+  for (auto end = std::chrono::steady_clock::now() + 15s; !finished && std::chrono::steady_clock::now() < end;) {
+    status_r.WaitTakeEach([&](const kwsim_ServerStatus& s, const dds::SampleInfo&) {
+      if (s.phase == kwsim_SERVO_RUNNING) {
+        running = true;
+        EXPECT_STREQ(s.trainee_id, "trainee-7");
+      }
+      if (s.phase == kwsim_SERVO_FINISHED) {
+        finished = true;
+        ticks = s.ticks;
+        EXPECT_STREQ(s.trainee_id, "trainee-7");
+      }
+    }, 100ms);
+  }
+  EXPECT_TRUE(running);
+  EXPECT_TRUE(finished) << server.output();
+  EXPECT_GE(ticks, 1900u);  // the 2 s run at 1 kHz
+  EXPECT_EQ(server.Wait(30s), 0) << server.output();
+  EXPECT_NE(server.output().find("session started by trainee trainee-7"), std::string::npos) << server.output();
 }
 
 TEST_F(ServerE2E, LoadScenarioCommandRejectsABadFileAndSwapsToAGoodOne) {
