@@ -4,6 +4,21 @@ add_subdirectory(support)
 
 # kwsim_add_test(NAME SOURCES... LIBS ... [TIMEOUT s] [SERIAL]): one GoogleTest binary, its cases
 # registered with ctest individually.
+# One precompiled header for every test binary (GoogleTest, Eigen, JSON and
+# the standard headers the tests use): parsing them was about a quarter of
+# each test's compile time, twice per suite run (Release and ASan builds).
+add_library(kwsim_test_pch OBJECT pch.cc)
+target_link_libraries(kwsim_test_pch PRIVATE GTest::gtest Eigen3::Eigen nlohmann_json::nlohmann_json kwsim_warnings)
+target_include_directories(kwsim_test_pch PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(kwsim_test_pch PRIVATE KWSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The executables that reuse it compile with -fPIE; an object library would get -fPIC.
+set_target_properties(kwsim_test_pch PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+target_compile_options(kwsim_test_pch PRIVATE -Wno-mismatched-new-delete -fPIE)
+target_precompile_headers(kwsim_test_pch PRIVATE
+  <gtest/gtest.h> <Eigen/Core> <Eigen/Geometry> <nlohmann/json.hpp>
+  <algorithm> <array> <atomic> <chrono> <cmath> <cstdint> <cstdio> <cstring> <filesystem> <fstream>
+  <functional> <map> <memory> <optional> <random> <set> <string> <thread> <vector>)
+
 function(kwsim_add_test name)
   cmake_parse_arguments(T "SERIAL" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
@@ -13,6 +28,7 @@ function(kwsim_add_test name)
   # Allocation-counting tests replace operator new/delete with malloc/free;
   # GCC's inlining then reports a new/free "mismatch" that is by design.
   target_compile_options(${name} PRIVATE -Wno-mismatched-new-delete)
+  target_precompile_headers(${name} REUSE_FROM kwsim_test_pch)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 120)
   endif()

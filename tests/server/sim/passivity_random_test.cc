@@ -7,6 +7,8 @@
 // hand the user energy it did not take from them.
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -118,12 +120,20 @@ RandomRun RunSeed(unsigned seed) {
   return r;
 }
 
+// Under AddressSanitizer a seed takes ~13 s: that build runs four of the
+// sixteen, three of which slip (the Release build runs all of them).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr std::array<unsigned, 4> kSeedList = {1, 2, 14, 15};
+#else
+constexpr std::array<unsigned, 16> kSeedList = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16};
+#endif
+
 TEST(PassivityRandom, NoSeedHandsTheUserEnergyBeyondASmallBound) {
-  constexpr int kSeeds = 16;
+  constexpr int kSeeds = static_cast<int>(kSeedList.size());
   int slipped = 0, aligned = 0;
   double worst_surplus = 0.0, worst_observer = 0.0;
   uint64_t pc_ticks = 0;
-  for (unsigned seed = 1; seed <= kSeeds; ++seed) {
+  for (unsigned seed : kSeedList) {
     const RandomRun r = RunSeed(seed);
     slipped += r.slips > 0;
     aligned += r.aligned;
