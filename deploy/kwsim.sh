@@ -142,7 +142,9 @@ cmd_test() {
     -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1" -DKWSIM_SANITIZE=ON -DKWSIM_BUILD_BENCH=OFF
   build_dir "$BUILD_ASAN"
   log "running the suite under ASan + UBSan"
+  # deploy/lsan.supp: what Mesa's GL stack keeps until exit (the GL clients' tests).
   ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
+    LSAN_OPTIONS="suppressions=$ROOT/deploy/lsan.supp:print_suppressions=0" \
     ctest --test-dir "$BUILD_ASAN" --output-on-failure -j 2 --timeout 900 -LE no-sanitizer
 }
 

@@ -15,22 +15,29 @@ void OnGlfwError(int code, const char* description) {
   g_last_glfw_error = "GLFW error " + std::to_string(code) + ": " + (description ? description : "?");
 }
 
-// GLFW is initialised while a window exists (and by ListMonitors) and
-// terminated with the last window, so a process can meet a new X server
-// (a test starting Xvfb again) with its next window.
-int g_windows = 0;
+// GLFW is initialised once per X display: when DISPLAY names another
+// server than the one GLFW was initialised on (a test starting a new Xvfb),
+// it is terminated first. Otherwise it stays up until the process exits, so
+// the GL driver is never unloaded while the process runs.
 bool g_glfw_up = false;
+std::string g_glfw_display;
 
 void InitGlfw() {
-  if (g_glfw_up) return;
+  const char* env = std::getenv("DISPLAY");
+  const std::string display = env ? env : "";
+  if (g_glfw_up && display == g_glfw_display) return;
+  if (g_glfw_up) {
+    glfwTerminate();
+    g_glfw_up = false;
+  }
   glfwSetErrorCallback(OnGlfwError);
   if (glfwInit() != GLFW_TRUE) {
-    const char* display = std::getenv("DISPLAY");
     throw std::runtime_error("cannot initialise GLFW (" + g_last_glfw_error + "); DISPLAY=" +
-                             (display ? display : "(unset)") +
+                             (env ? display : std::string("(unset)")) +
                              " — run under an X server, e.g. Xvfb for headless use");
   }
   g_glfw_up = true;
+  g_glfw_display = display;
 }
 
 }  // namespace
@@ -67,18 +74,11 @@ Window::Window(const WindowOptions& o) {
     if (o.monitor >= 0 && x < 0 && y < 0) glfwGetMonitorPos(monitors[o.monitor], &x, &y);
     if (x >= 0 || y >= 0) glfwSetWindowPos(window_, x < 0 ? 0 : x, y < 0 ? 0 : y);
   }
-  ++g_windows;
   glfwMakeContextCurrent(window_);
   glfwSwapInterval(o.vsync && o.visible ? 1 : 0);
 }
 
-Window::~Window() {
-  glfwDestroyWindow(window_);
-  if (--g_windows == 0 && g_glfw_up) {
-    glfwTerminate();
-    g_glfw_up = false;
-  }
-}
+Window::~Window() { glfwDestroyWindow(window_); }
 
 bool Window::ShouldClose() const { return glfwWindowShouldClose(window_) == GLFW_TRUE; }
 void Window::SwapBuffers() { glfwSwapBuffers(window_); }
