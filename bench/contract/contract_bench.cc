@@ -10,6 +10,9 @@
 //      trip for a sample of about the DeviceInput size.
 //   4. Fluoroscopy: kwsim-xray --live with the pedal held while the server
 //      drills, images per second beside the servo's period p99.
+//   5. Display and GUI: kwsim-display (1280 x 720) and kwsim-gui headless
+//      beside the drilling server: frame time, re-mesh time per erosion
+//      batch, and the servo's period p99 with them against without.
 //   kwsim-bench-contract [--seconds 10] [--commands 1000] [--quick] [--only PHASE]
 // Every phase runs its own server on its own DDS domain (KWSIM_DOMAIN if
 // set, else one derived from the pid), all children are bounded by their
@@ -49,6 +52,7 @@
 #include "client/core/command_client.h"
 #include "common/dds/endpoint.h"
 #include "common/validate/validate.h"
+#include "tests/support/xvfb.h"
 
 extern char** environ;
 using kwsim::bench::Quantile;
@@ -734,6 +738,135 @@ bool PhaseFluoroscopy(const Ctx& c, double seconds) {
   return ok;
 }
 
+// The display and the GUI beside the servo (issue: display and GUI): the
+// real-time server drills the default scenario twice, alone and with
+// kwsim-display (1280 x 720, headless: Mesa's llvmpipe under Xvfb when there
+// is no DISPLAY, else that display's GL, i.e. the GPU where one exists) and
+// kwsim-gui (headless) running beside it, both niced as they are by default.
+// The servo's period p99 (ServerStatus, per 1 s window) is taken over the
+// same stretch of the procedure in both runs (from 24 s of sim time, inside
+// the Axis-locked cut, where the display re-meshes every erosion batch);
+// the display reports its frame time and its re-mesh time per batch (its
+// --stats-json, written when it is stopped).
+bool PhaseDisplay(const Ctx& c, double seconds) {
+  const std::string tag = "display";
+  const std::string display_exe = ExeDir() + "kwsim-display", gui_exe = ExeDir() + "kwsim-gui";
+  for (const auto& exe : {display_exe, gui_exe}) {
+    if (access(exe.c_str(), X_OK) != 0) {
+      std::fprintf(stderr, "kwsim-bench-contract: %s not found: display figures skipped\n", exe.c_str());
+      return false;
+    }
+  }
+  std::optional<kwsim::test::Xvfb> xvfb;
+  const char* env_display = std::getenv("DISPLAY");
+  if (!env_display || !*env_display) xvfb.emplace();
+  const unsigned domain = c.Domain(5);
+  const std::string stats_path = c.Path(tag + "-display.json");
+
+  struct Run {
+    std::vector<double> p99;
+    uint64_t overruns = 0;
+    bool ok = false;
+  };
+  auto run = [&](bool with_clients) {
+    Run r;
+    const std::string t = tag + (with_clients ? "-with" : "-without");
+    const pid_t server = Spawn({c.server, "--scenario", "default", "--device", "sim", "--clock", "realtime", "--duration",
+                                "70"}, c.Path(t + "-server.out"), c.Path(t + "-server.err"));
+    if (!WaitReady(server, c.Path(t + "-server.out"), c.Path(t + "-server.err"), 60.0)) {
+      Stop(server);
+      return r;
+    }
+    pid_t display = -1, gui = -1;
+    if (with_clients) {
+      display = Spawn({display_exe, "--headless", "--width", "1280", "--height", "720", "--camera", "surgeon",
+                       "--stats-json", stats_path, "--exit-when-gone"}, c.Path(t + "-display.out"), c.Path(t + "-display.err"));
+      gui = Spawn({gui_exe, "--headless", "--exit-when-gone"}, c.Path(t + "-gui.out"), c.Path(t + "-gui.err"));
+    }
+    {
+      kwsim::dds::Participant p({domain, "", "bench-contract"});
+      kwsim::dds::Reader<kwsim_ServerStatus> status(p);
+      double sim_s = 0.0;
+      uint64_t overruns_at = 0;
+      auto take_status = [&](std::vector<double>* into) {
+        status.TakeEach([&](const kwsim_ServerStatus& st, const kwsim::dds::SampleInfo&) {
+          sim_s = st.sim_time_s;
+          if (into && st.stats_window_s > 0) into->push_back(st.period_error_p99_us);
+          overruns_at = st.overruns;
+        });
+      };
+      // Into the cut, with the display's surfaces built (it meshes the whole
+      // phantom first).
+      const uint64_t give_up = NowNs() + 60'000'000'000ull;
+      while (!g_stop && NowNs() < give_up &&
+             (sim_s < 24.0 ||
+              (with_clients && ReadFile(c.Path(t + "-display.out")).find("surfaces built") == std::string::npos))) {
+        take_status(nullptr);
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      if (with_clients && ReadFile(c.Path(t + "-display.out")).find("surfaces built") == std::string::npos) {
+        std::fprintf(stderr, "kwsim-bench-contract: kwsim-display built no surfaces:\n%s%s\n",
+                     Tail(c.Path(t + "-display.out")).c_str(), Tail(c.Path(t + "-display.err")).c_str());
+      } else if (sim_s > 58.0 - seconds) {
+        std::fprintf(stderr, "kwsim-bench-contract: display phase: the cut is over (sim time %.1f s)\n", sim_s);
+      } else {
+        take_status(nullptr);
+        const uint64_t from = overruns_at;
+        const uint64_t end = NowNs() + static_cast<uint64_t>(seconds * 1e9);
+        while (NowNs() < end && !g_stop) {
+          take_status(&r.p99);
+          std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        r.overruns = overruns_at - from;
+        r.ok = !r.p99.empty();
+      }
+    }
+    if (with_clients) {
+      const int ds = Stop(display), gs = Stop(gui);
+      if (!WIFEXITED(ds) || !WIFEXITED(gs)) {
+        std::fprintf(stderr, "kwsim-bench-contract: kwsim-display ended with %s, kwsim-gui with %s\n",
+                     DescribeStatus(ds).c_str(), DescribeStatus(gs).c_str());
+        r.ok = false;
+      }
+    }
+    Stop(server);
+    return r;
+  };
+
+  const Run without = run(false);
+  const Run with = run(true);
+  if (!without.ok || !with.ok) return false;
+  Json stats;
+  try {
+    stats = Json::parse(ReadFile(stats_path));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "kwsim-bench-contract: kwsim-display's %s: %s\n", stats_path.c_str(), e.what());
+    return false;
+  }
+  const double idle = Quantile(without.p99, 0.5), busy = Quantile(with.p99, 0.5);
+  const std::string renderer = stats.value("renderer", std::string("?"));
+  const bool software = renderer.find("llvmpipe") != std::string::npos || renderer.find("softpipe") != std::string::npos;
+  const auto& fm = stats["frame_ms"];
+  const auto& rm = stats["remesh"];
+  std::fprintf(stderr, "kwsim-bench-contract: display 1280x720 on %s: %llu frames, frame mean %.1f ms, p95 %.1f ms; re-mesh "
+               "%llu batches, mean %.2f ms, max %.2f ms; servo p99 median %.0f us without, %.0f us with; overruns %llu / %llu\n",
+               renderer.c_str(), static_cast<unsigned long long>(stats.value("frames", 0ull)), fm.value("mean", 0.0),
+               fm.value("p95", 0.0), static_cast<unsigned long long>(rm.value("batches", 0ull)), rm.value("mean_ms", 0.0),
+               rm.value("max_ms", 0.0), idle, busy, static_cast<unsigned long long>(without.overruns),
+               static_cast<unsigned long long>(with.overruns));
+  const std::string where = software ? "llvmpipe" : "gpu";
+  Report(kBench, "display_frame_ms_mean_1280x720_" + where, fm.value("mean", 0.0), "ms", "<=33.3");
+  Report(kBench, "display_frame_ms_p95_1280x720_" + where, fm.value("p95", 0.0), "ms");
+  Report(kBench, "display_remesh_batches", static_cast<double>(rm.value("batches", 0ull)), "count", ">=1");
+  Report(kBench, "display_remesh_ms_mean", rm.value("mean_ms", 0.0), "ms", "<=16");
+  Report(kBench, "display_remesh_ms_max", rm.value("max_ms", 0.0), "ms", "<=16");
+  Report(kBench, "servo_p99_without_display_gui", idle, "us");
+  Report(kBench, "servo_p99_with_display_gui", busy, "us", "<=" + Num(std::max(1.5 * idle, idle + 50.0)));
+  Report(kBench, "servo_overruns_without_display_gui", static_cast<double>(without.overruns), "count");
+  Report(kBench, "servo_overruns_with_display_gui", static_cast<double>(with.overruns), "count");
+  return rm.value("batches", 0ull) > 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -745,8 +878,8 @@ int main(int argc, char** argv) {
   app.add_option("--commands", commands, "commands to send")->check(CLI::Range(1, 100000));
   app.add_flag("--quick", quick, "smoke run: at most 3 s windows and 200 commands");
   std::string only;
-  app.add_option("--only", only, "run one phase: delivery, commands, remote or fluoro")
-      ->check(CLI::IsMember({"delivery", "commands", "remote", "fluoro"}));
+  app.add_option("--only", only, "run one phase: delivery, commands, remote, fluoro or display")
+      ->check(CLI::IsMember({"delivery", "commands", "remote", "fluoro", "display"}));
   CLI11_PARSE(app, argc, argv);
   if (quick) {
     seconds = std::min(seconds, 3.0);
@@ -769,7 +902,7 @@ int main(int argc, char** argv) {
     if (std::getenv("KWSIM_DOMAIN") && *std::getenv("KWSIM_DOMAIN")) {
       c.env_domain = kwsim::dds::DomainFromEnv(0);
     } else {
-      c.domain_base = 10 + static_cast<int>(getpid() % 40) * 5;  // phases use base + 0..4: 10..209
+      c.domain_base = 10 + static_cast<int>(getpid() % 35) * 6;  // phases use base + 0..5: 10..219
     }
     if (!WriteScenario(&c)) throw std::runtime_error("cannot write the 0.5 mm scenario to " + c.dir.string());
 
@@ -778,8 +911,9 @@ int main(int argc, char** argv) {
     const bool cmds = !run("commands") || PhaseCommands(c, commands);
     const bool remote = !run("remote") || PhaseRemote(c, seconds);
     const bool fluoro = !run("fluoro") || PhaseFluoroscopy(c, std::max(4.0, seconds));
+    const bool display = !run("display") || PhaseDisplay(c, std::max(4.0, seconds));
     if (g_stop) std::fprintf(stderr, "kwsim-bench-contract: interrupted\n");
-    rc = delivery && cmds && remote && fluoro && !g_stop ? 0 : 1;
+    rc = delivery && cmds && remote && fluoro && display && !g_stop ? 0 : 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "kwsim-bench-contract: %s\n", e.what());
     rc = 1;

@@ -73,6 +73,7 @@ void SurfaceStore::MeshBrick(const volume::Volume& volume, int32_t brick, Update
 UpdateStats SurfaceStore::Rebuild(const volume::Volume& volume) {
   for (auto& m : bricks_) m.clear();
   pending_.clear();
+  snapshot_.clear();
   brick_dims_ = volume.brick_dims();
   chunk_dims_ = (brick_dims_.array() + options_.chunk_bricks - 1) / options_.chunk_bricks;
   // Every brick whose cells can read a stored brick: air bricks next to
@@ -82,7 +83,7 @@ UpdateStats SurfaceStore::Rebuild(const volume::Volume& volume) {
     if (volume.BrickStored(id)) stored.push_back(id);
   }
   UpdateStats stats;
-  MeshAround(volume, stored, &stats);
+  MeshAround(volume, stored, /*all=*/true, &stats);
   // Every chunk is new to the renderer, with triangles or not.
   const auto t0 = std::chrono::steady_clock::now();
   const int32_t chunks = chunk_dims_.prod();
@@ -95,7 +96,7 @@ UpdateStats SurfaceStore::Rebuild(const volume::Volume& volume) {
 UpdateStats SurfaceStore::Update(const volume::Volume& volume, std::span<const int32_t> changed_bricks) {
   if (volume.brick_dims() != brick_dims_) return Rebuild(volume);
   UpdateStats stats;
-  const std::set<int32_t> chunks = MeshAround(volume, changed_bricks, &stats);
+  const std::set<int32_t> chunks = MeshAround(volume, changed_bricks, /*all=*/false, &stats);
   const auto t0 = std::chrono::steady_clock::now();
   for (int32_t c : chunks) PackChunk(c);
   stats.chunks_rebuilt = chunks.size();
@@ -104,16 +105,51 @@ UpdateStats SurfaceStore::Update(const volume::Volume& volume, std::span<const i
 }
 
 std::set<int32_t> SurfaceStore::MeshAround(const volume::Volume& volume, std::span<const int32_t> changed_bricks,
-                                           UpdateStats* stats) {
-  // The widest stride decides which bricks read a brick.
+                                           bool all, UpdateStats* stats) {
+  using volume::kBrickEdge;
+  // A cell at lattice point a (voxel a·s) reads voxels a·s − 1 … a·s + s + 1,
+  // so the cells reading a changed voxel box [lo, hi] have their lowest
+  // lattice point in [lo − s − 1, hi + 1] (widest stride), and belong to the
+  // bricks holding those points.
   const int stride = *std::max_element(options_.stride_vox.begin(), options_.stride_vox.end());
+  const Eigen::Vector3i last = brick_dims_ - Eigen::Vector3i::Ones();
   std::set<int32_t> redo;
+  std::array<volume::Voxel, volume::kBrickVoxels> now;
   for (int32_t id : changed_bricks) {
     if (id < 0 || id >= volume.brick_count()) continue;
-    const volume::BrickBox box = volume::BricksReading(volume, stride, volume.BrickCoords(id));
-    for (int z = box.min.z(); z <= box.max.z(); ++z)
-      for (int y = box.min.y(); y <= box.max.y(); ++y)
-        for (int x = box.min.x(); x <= box.max.x(); ++x) redo.insert(volume.BrickId({x, y, z}));
+    const Eigen::Vector3i b = volume.BrickCoords(id);
+    if (volume.BrickStored(id)) {
+      volume.CopyBrick(id, now);
+    } else {
+      now.fill(0);
+    }
+    Eigen::Vector3i lo = Eigen::Vector3i::Constant(kBrickEdge), hi = Eigen::Vector3i::Constant(-1);
+    const auto old = snapshot_.find(id);
+    for (int z = 0; z < kBrickEdge; ++z) {
+      for (int y = 0; y < kBrickEdge; ++y) {
+        for (int x = 0; x < kBrickEdge; ++x) {
+          const size_t k = static_cast<size_t>(volume::BrickVoxelOffset(x, y, z));
+          const volume::Voxel before = old == snapshot_.end() ? 0 : old->second[k];
+          if (all || before != now[k]) {
+            lo = lo.cwiseMin(Eigen::Vector3i(x, y, z));
+            hi = hi.cwiseMax(Eigen::Vector3i(x, y, z));
+          }
+        }
+      }
+    }
+    if (volume.BrickStored(id)) {
+      snapshot_[id] = now;
+    } else {
+      snapshot_.erase(id);
+    }
+    if ((hi.array() < 0).any()) continue;  // rewritten with the same voxels
+    const Eigen::Vector3i lo_v = b * kBrickEdge + lo, hi_v = b * kBrickEdge + hi;
+    const Eigen::Vector3i from =
+        ((lo_v.array() - stride - 1).max(0) / kBrickEdge).min(last.array()).matrix();
+    const Eigen::Vector3i to = ((hi_v.array() + 1).max(0) / kBrickEdge).min(last.array()).matrix();
+    for (int z = from.z(); z <= to.z(); ++z)
+      for (int y = from.y(); y <= to.y(); ++y)
+        for (int x = from.x(); x <= to.x(); ++x) redo.insert(volume.BrickId({x, y, z}));
   }
   const auto t0 = std::chrono::steady_clock::now();
   std::set<int32_t> chunks;

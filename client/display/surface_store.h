@@ -64,8 +64,10 @@ class SurfaceStore {
   // becomes dirty.
   UpdateStats Rebuild(const volume::Volume& volume);
   // After the bricks in `changed_bricks` were rewritten (MirrorChanges::
-  // changed_bricks): re-meshes the bricks that read them, rebuilds the
-  // chunks holding those.
+  // changed_bricks): compares each with the voxels it had when last meshed,
+  // re-meshes the bricks whose cells read a voxel that changed (a drilling
+  // batch inside one brick re-meshes that brick, not its 26 neighbours),
+  // rebuilds the chunks holding those.
   UpdateStats Update(const volume::Volume& volume, std::span<const int32_t> changed_bricks);
   // The chunks rebuilt since the last call (moved out).
   std::vector<ChunkMesh> TakeDirtyChunks();
@@ -78,8 +80,10 @@ class SurfaceStore {
 
  private:
   void MeshBrick(const volume::Volume& volume, int32_t brick, UpdateStats* stats);
-  // Re-meshes the bricks reading any of `changed`; returns their chunks.
-  std::set<int32_t> MeshAround(const volume::Volume& volume, std::span<const int32_t> changed, UpdateStats* stats);
+  // Re-meshes the bricks whose cells read a voxel of `changed` that differs
+  // from the snapshot (all of them with `all`); returns their chunks.
+  std::set<int32_t> MeshAround(const volume::Volume& volume, std::span<const int32_t> changed, bool all,
+                               UpdateStats* stats);
   void PackChunk(int32_t chunk);
   int32_t ChunkOf(int32_t brick) const;
 
@@ -89,6 +93,8 @@ class SurfaceStore {
   // Per surface, per brick id with triangles: its mesh.
   std::array<std::map<int32_t, volume::TriangleMesh>, kSurfaceCount> bricks_;
   std::map<int32_t, std::array<uint64_t, kSurfaceCount>> versions_;
+  // The voxels of each stored brick as last meshed (absent: all air).
+  std::map<int32_t, std::array<volume::Voxel, volume::kBrickVoxels>> snapshot_;
   std::vector<int32_t> dirty_chunks_;
   std::map<std::pair<int32_t, int>, ChunkMesh> pending_;  // (chunk, surface)
 };

@@ -296,9 +296,12 @@ TriangleMesh Extract(const Volume& vol, TissueMask labels, int s, const Eigen::V
         if (!(has_in && has_out)) continue;
 
         // Indicator over the footprint, then the 1-2-1 field at the lattice.
-        for (int z = 0; z < V; ++z) {
-          for (int y = 0; y < V; ++y) {
-            for (int x = 0; x < V; ++x) {
+        // Only the footprint of this block's cells (a partial block at the
+        // end of a region reads less than V voxels per edge).
+        const Eigen::Vector3i ext = nc * s + Eigen::Vector3i::Constant(3);
+        for (int z = 0; z < ext.z(); ++z) {
+          for (int y = 0; y < ext.y(); ++y) {
+            for (int x = 0; x < ext.x(); ++x) {
               const Eigen::Vector3i g = v0 + Eigen::Vector3i(x, y, z);
               const bool in = vol.InBounds(g) && InMask(labels, LabelOf(vol.Get(g)));
               ind[static_cast<size_t>(x + V * (y + V * z))] = in ? 1 : 0;

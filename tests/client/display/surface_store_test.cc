@@ -95,18 +95,21 @@ TEST(SurfaceStore, RemeshedBricksAfterAnErosionBatchEqualAFromScratchMesh) {
 
   const UpdateStats upd = store.Update(vol, changed);
   const std::vector<ChunkMesh> dirty = store.TakeDirtyChunks();
-  // Only the bricks reading an edited brick: at most 27 per edited brick.
-  std::set<int32_t> reading;
+  std::set<int32_t> reading;  // the bricks whose cells read an edited brick
   for (int32_t id : changed) {
     const auto box = volume::BricksReading(vol, 2, vol.BrickCoords(id));
     for (int z = box.min.z(); z <= box.max.z(); ++z)
       for (int y = box.min.y(); y <= box.max.y(); ++y)
         for (int x = box.min.x(); x <= box.max.x(); ++x) reading.insert(vol.BrickId({x, y, z}));
   }
-  std::printf("erosion batch: %zu bricks edited, %zu bricks re-meshed per surface of %d, %zu chunks rebuilt of %zu\n",
-              changed.size(), upd.bricks_remeshed / kSurfaceCount, vol.brick_count(), upd.chunks_rebuilt,
+  std::printf("erosion batch: %zu bricks edited (read by %zu), %zu bricks re-meshed per surface of %d, %zu chunks "
+              "rebuilt of %zu\n",
+              changed.size(), reading.size(), upd.bricks_remeshed / kSurfaceCount, vol.brick_count(), upd.chunks_rebuilt,
               first.chunks_rebuilt);
-  EXPECT_EQ(upd.bricks_remeshed, reading.size() * kSurfaceCount);
+  // Only where a changed voxel is read: at least the edited bricks, at most
+  // every brick that reads an edited brick.
+  EXPECT_GE(upd.bricks_remeshed, changed.size() * kSurfaceCount);
+  EXPECT_LE(upd.bricks_remeshed, reading.size() * kSurfaceCount);
   EXPECT_LT(upd.chunks_rebuilt, first.chunks_rebuilt / 4);
   EXPECT_EQ(dirty.size(), upd.chunks_rebuilt * kSurfaceCount);
 
@@ -141,6 +144,11 @@ TEST(SurfaceStore, RemeshedBricksAfterAnErosionBatchEqualAFromScratchMesh) {
     EXPECT_EQ(Triangles(a), Triangles(whole)) << ToString(s);
     EXPECT_GE(a.vertices_m.size(), whole.vertices_m.size()) << ToString(s);
   }
+  // A brick sent again with the same voxels (a VolumeChunk repeated)
+  // re-meshes nothing.
+  const UpdateStats again = store.Update(vol, changed);
+  EXPECT_EQ(again.bricks_remeshed, 0u);
+  EXPECT_TRUE(store.TakeDirtyChunks().empty());
   // The bore shows: more bone triangles than before the erosion.
   EXPECT_GT(store.triangle_count(Surface::kBone), volume::ExtractSurface(Phantom(), volume::kBoneMask, 1).triangle_count());
 }
