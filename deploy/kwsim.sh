@@ -23,7 +23,7 @@ PACKAGES=(
   cyclonedds-dev cyclonedds-tools
   libbullet-dev libeigen3-dev libopencv-dev libzstd-dev libgdcm-dev libgdcm-tools
   plastimatch
-  libglfw3-dev libimgui-dev xvfb xauth
+  libglfw3-dev libimgui-dev libstb-dev fonts-dejavu-core xvfb xauth x11-utils
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
@@ -83,49 +83,104 @@ cmd_build() {
   build_dir "$BUILD"
 }
 
+# A headless X server for the GL clients when there is no display:
+# Xvfb picks a free display number (-displayfd); Mesa renders in software.
+start_xvfb() {
+  if [ -n "${DISPLAY:-}" ] && xdpyinfo >/dev/null 2>&1; then return 0; fi
+  local fifo
+  fifo="$(mktemp -u)"
+  mkfifo "$fifo"
+  Xvfb -displayfd 3 -screen 0 1920x1200x24 -nolisten tcp -noreset 3>"$fifo" >/dev/null 2>&1 &
+  XVFB_PID=$!
+  local number=""
+  read -r -t 15 number <"$fifo" || true
+  rm -f "$fifo"
+  [ -n "$number" ] || { log "Xvfb did not start"; return 1; }
+  export DISPLAY=":$number"
+  log "headless X server Xvfb on $DISPLAY (Mesa's software rasteriser)"
+}
+
+# Waits until FILE contains TEXT (or the process PID is gone, or SECONDS pass).
+wait_for_line() {  # wait_for_line FILE TEXT PID SECONDS
+  local waited=0
+  until grep -q "$2" "$1" 2>/dev/null || ! kill -0 "$3" 2>/dev/null || [ $waited -ge $(($4 * 2)) ]; do
+    sleep 0.5; waited=$((waited + 1))
+  done
+  grep -q "$2" "$1" 2>/dev/null
+}
+
 cmd_demo() {
   cmd_setup
   cmd_build
   mkdir -p "$ROOT/out"
+  rm -rf "$ROOT/out/display-transitions"
+  local bin="$BUILD/bin"
+  XVFB_PID=""
+  start_xvfb || exit 1
+  trap '[ -n "$XVFB_PID" ] && kill "$XVFB_PID" 2>/dev/null' EXIT
   # Every client that exists runs beside the server, headless, leaving its
   # output in out/: kwsim-observe (the instructor's view) as JSON lines.
   log "demo: kwsim-observe watching (out/observe.jsonl)"
-  "$BUILD/bin/kwsim-observe" --json --exit-when-gone --duration 600 >"$ROOT/out/observe.jsonl" &
+  "$bin/kwsim-observe" --json --exit-when-gone --duration 600 >"$ROOT/out/observe.jsonl" &
   local observe=$!
   log "demo: kwsim-xray live, shots saved in out/ as PNG and DICOM"
-  "$BUILD/bin/kwsim-xray" --live --save-dir "$ROOT/out" --exit-when-gone --duration 600 >"$ROOT/out/xray.log" 2>&1 &
+  "$bin/kwsim-xray" --live --save-dir "$ROOT/out" --exit-when-gone --duration 600 >"$ROOT/out/xray.log" 2>&1 &
   local xray=$!
+  # Two 3D displays as in a two-screen lab: the trainee's surgeon view (one
+  # screenshot per FSM transition) and the planned axis in red-cyan anaglyph
+  # with the skin hidden, both shot once the run is over.
+  log "demo: kwsim-display x2 (surgeon view, mono; planned axis, anaglyph), screenshots in out/"
+  "$bin/kwsim-display" --headless --camera surgeon --transition-shots "$ROOT/out/display-transitions" \
+    --screenshot "$ROOT/out/display-surgeon.png" --screenshot-when finished --stats-json "$ROOT/out/display-stats.json" \
+    --exit-when-gone --duration 600 >"$ROOT/out/display.log" 2>&1 &
+  local display=$!
+  "$bin/kwsim-display" --headless --camera plan-axis --stereo anaglyph --hide skin \
+    --screenshot "$ROOT/out/display-anaglyph.png" --screenshot-when finished \
+    --exit-when-gone --duration 600 >"$ROOT/out/display-anaglyph.log" 2>&1 &
+  local display2=$!
+  log "demo: kwsim-gui (touch screen), screenshots in out/, its widget state in out/gui-state.json"
+  # (from the repository root: the script's screenshot paths are out/...)
+  (cd "$ROOT" && exec "$bin/kwsim-gui" --headless --script deploy/demo-gui.json --state-json out/gui-state.json \
+    --screenshot out/gui-final.png --exit-when-gone --duration 600) >"$ROOT/out/gui.log" 2>&1 &
+  local gui=$!
   log "demo: the default scenario (embedded hand phantom, scripted operator) on kwsim-server, virtual clock, DDS on loopback"
   local status=0
-  # --start-after 8: the clients join and the X-ray client takes its shots
-  # of the intact hand before the servo starts; --linger 10: the shots after
-  # the drilling, and the observer gets the final volume and status.
-  "$BUILD/bin/kwsim-server" --scenario default --device sim --clock virtual --start-after 8 --linger 10 \
+  # --wait-for-start: the clients join, the displays mesh the hand and the
+  # X-ray client takes its shots of the intact hand before the session is
+  # started (kwsim-command start, as the GUI's Start button would);
+  # --linger 10: the shots after the drilling, and every client gets the
+  # final volume and status.
+  "$bin/kwsim-server" --scenario default --device sim --clock virtual --wait-for-start --linger 10 \
     --summary-json "$ROOT/out/summary.json" "$@" >"$ROOT/out/server.log" 2>&1 &
   local server=$!
-  local cmd=("$BUILD/bin/kwsim-command" --timeout 30)
+  local cmd=("$bin/kwsim-command" --timeout 30)
   for view in ap lateral; do
     "${cmd[@]}" xray-shot --view "$view" --label "xray-before-$view" >&2 || status=$?
   done
+  wait_for_line "$ROOT/out/display.log" "surfaces built" "$display" 120 || log "demo: the surgeon-view display has no surfaces yet"
+  wait_for_line "$ROOT/out/display-anaglyph.log" "surfaces built" "$display2" 120 || log "demo: the anaglyph display has no surfaces yet"
+  "${cmd[@]}" start --trainee demo-trainee >&2 || status=$?
   # The scripted procedure runs as fast as the CPU allows; then the server lingers.
-  local waited=0
-  until grep -q "run done" "$ROOT/out/server.log" 2>/dev/null || ! kill -0 "$server" 2>/dev/null || [ $waited -ge 1200 ]; do
-    sleep 0.5; waited=$((waited + 1))
-  done
+  wait_for_line "$ROOT/out/server.log" "run done" "$server" 600 || true
   for view in ap lateral; do
     "${cmd[@]}" xray-shot --view "$view" --label "xray-after-$view" >&2 || status=$?
   done
   "${cmd[@]}" fluoro --seconds 1 >&2 || status=$?
   wait "$server" || status=$?
   sed -e 's/^/  /' "$ROOT/out/server.log" >&2
-  # The observer and the X-ray client exit when they see the server stop.
+  # The clients exit when they see the server stop (the displays once their
+  # screenshot is written).
   wait "$observe" || true
   wait "$xray" || true
+  wait "$display" || { log "demo: kwsim-display (surgeon view) failed: $(tail -n 2 "$ROOT/out/display.log")"; status=1; }
+  wait "$display2" || { log "demo: kwsim-display (anaglyph) failed: $(tail -n 2 "$ROOT/out/display-anaglyph.log")"; status=1; }
+  wait "$gui" || { log "demo: kwsim-gui failed: $(tail -n 3 "$ROOT/out/gui.log")"; status=1; }
   local verified=no
   grep -q '"event":"exit".*"volume_verified":true' "$ROOT/out/observe.jsonl" && verified=yes
   log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
   log "demo: $(tail -n 1 "$ROOT/out/xray.log")"
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; server.log, xray.log)"
+  log "demo: kwsim-display wrote $(find "$ROOT/out/display-transitions" -name '*.png' 2>/dev/null | wc -l) transition screenshots; $(grep -h "frames, frame mean" "$ROOT/out/display.log" | sed 's/^kwsim-display: //')"
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; server.log, xray.log, display.log, gui.log)"
   return $status
 }
 

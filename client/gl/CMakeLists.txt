@@ -14,6 +14,9 @@ target_link_libraries(kwsim_client_gl PUBLIC glfw OpenGL::GL opencv_core opencv_
 
 find_path(IMGUI_INCLUDE_DIR imgui.h PATH_SUFFIXES imgui REQUIRED)
 find_library(IMGUI_LIBRARY NAMES imgui REQUIRED)
+# Debian's imgui is built against the system stb (libstb, its font rasteriser
+# and rect packer): stb must follow imgui on the link line (--as-needed).
+find_library(STB_LIBRARY NAMES stb REQUIRED)
 add_library(kwsim_imgui INTERFACE)
 target_include_directories(kwsim_imgui SYSTEM INTERFACE ${IMGUI_INCLUDE_DIR} ${IMGUI_INCLUDE_DIR}/backends)
-target_link_libraries(kwsim_imgui INTERFACE ${IMGUI_LIBRARY} kwsim_client_gl ${CMAKE_DL_LIBS})
+target_link_libraries(kwsim_imgui INTERFACE ${IMGUI_LIBRARY} ${STB_LIBRARY} kwsim_client_gl ${CMAKE_DL_LIBS})

@@ -56,6 +56,7 @@ void CommandLog::Sent(uint64_t command_id, kwsim_CommandKind kind, std::string s
   e.summary = std::move(summary);
   e.control = std::move(control);
   e.sent_s = now_s;
+  e.quiet = quiet;
   if (command_id == 0) {
     e.state = CommandState::kNotSent;
     e.reason = why_not_sent.empty() ? "no server matched" : why_not_sent;
@@ -85,12 +86,9 @@ bool CommandLog::Replied(uint64_t command_id, bool accepted, const std::string& 
   e->state = accepted ? CommandState::kAccepted : CommandState::kRejected;
   e->reason = reason;
   e->replied_s = now_s;
-  // A repeated pedal press that is accepted says nothing new; everything
-  // else (and every rejection) takes the status line.
-  const bool repeat = e->kind == kwsim_COMMAND_FLUORO_PEDAL && accepted && e->summary == "FLUORO_PEDAL held";
-  if (was_pending || e->late) {
-    if (!repeat) Announce(*e);
-  }
+  // An accepted repeat (the held pedal) says nothing new; every rejection
+  // takes the status line.
+  if ((was_pending || e->late) && !(e->quiet && accepted)) Announce(*e);
   return true;
 }
 
@@ -134,8 +132,9 @@ PedalRepeater::Send PedalRepeater::Update(bool held, double now_s) {
     return Send::kPress;
   }
   if (held && now_s - last_press_s_ >= kRepeat_s) {
-    // On the repeat grid, so a late frame does not stretch every later gap.
-    last_press_s_ = now_s - last_press_s_ < 2 * kRepeat_s ? last_press_s_ + kRepeat_s : now_s;
+    // Counted from the last press sent: never closer than kRepeat_s, late
+    // by at most a frame (far inside the X-ray client's 1 s).
+    last_press_s_ = now_s;
     return Send::kPress;
   }
   if (!held && pressed_) {

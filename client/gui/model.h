@@ -60,6 +60,7 @@ struct LogEntry {
   double sent_s = 0.0;       // GUI clock
   double replied_s = -1.0;
   bool late = false;         // the reply came after the timeout
+  bool quiet = false;        // a repeat (the held pedal): accepted, it leaves the status line alone
 };
 
 // Every command the GUI sent and what became of it; a command with no reply
@@ -101,9 +102,9 @@ std::string Describe(const LogEntry& e);
 // ---- fluoroscopy pedal ----------------------------------------------------
 
 // A dead-man pedal (docs/protocol.md): pressed (value 1) when the control is
-// first held, pressed again every kRepeat_s while it stays held (the X-ray
-// client releases a pedal it has not heard of for 1 s), released (value 0)
-// once when it is let go.
+// first held, pressed again at the first frame kRepeat_s or more after the
+// last press while it stays held (the X-ray client releases a pedal it has
+// not heard of for 1 s), released (value 0) once when it is let go.
 class PedalRepeater {
  public:
   static constexpr double kRepeat_s = 0.25;
@@ -165,6 +166,7 @@ struct TransitionRow {
 struct Facts {
   enum class Liveness { kWaiting, kAlive, kGone } liveness = Liveness::kWaiting;
   bool commands_matched = false;  // the server's Command reader and reply writer
+  int command_readers = 0;        // Command readers matched (server, X-ray clients, ...)
   bool has_status = false;
   kwsim_ServoPhase phase = kwsim_SERVO_WAITING;
   bool has_scene = false;
@@ -197,6 +199,7 @@ struct GuiModel {
   std::string phase_text = "no server yet";
   std::string server_trainee_id;
   uint64_t session_id = 0;
+  double session_seen_s = 0.0;  // GUI clock when this session_id was first seen
   uint32_t attempt_id = 0;
   std::string scenario_name;
   std::string liveness_text = "waiting for kwsim-server";
@@ -236,7 +239,8 @@ struct GuiModel {
   uint64_t overruns = 0, device_faults = 0;
   kwsim_DeviceHealth device_health = kwsim_DEVICE_OK;
   bool realtime_clock = false, realtime_scheduling = false;
-  double status_age_s = -1.0;  // GUI clock since the last ServerStatus
+  double last_status_s = -1.0;  // GUI clock of the last ServerStatus
+  double status_age_s = -1.0;   // since then
 
   Rect status_rect;  // the status line as drawn
 

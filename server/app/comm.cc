@@ -210,6 +210,15 @@ struct CommBridge::Impl {
     CommandMessage m;
     m.command_id = c.command_id;
     Text(m.client_id, client);
+    if ((c.kind == kwsim_COMMAND_SELECT_WIRE || c.kind == kwsim_COMMAND_ALIGN_WIRE) &&
+        phase.load() != static_cast<int>(ServoPhase::kRunning)) {
+      // The servo applies these in its tick; it is not ticking.
+      Reply(c.command_id, client, false,
+            phase.load() == static_cast<int>(ServoPhase::kWaiting)
+                ? "the session has not started yet: the servo applies wire commands once it runs"
+                : "the run is over: the servo is stopped (RESET or LOAD_SCENARIO runs it again)");
+      return;
+    }
     switch (c.kind) {
       case kwsim_COMMAND_SELECT_WIRE:
         m.command.kind = sim::SimCommand::Kind::kSelectWire;

@@ -188,11 +188,23 @@ int main(int argc, char** argv) {
               model->scenario.source.c_str(), o.device.c_str(), o.clock.c_str(),
               duration > 0 ? (std::to_string(duration) + " s").c_str() : "until stopped");
   std::fflush(stdout);
+  // Before the servo starts, reset, scenario load and parameter requests are
+  // answered (the main loop that applies them has not begun): rejected,
+  // with the reason, rather than left to time out.
+  auto reject_controls_before_start = [&] {
+    server::ControlRequest req;
+    while (comm->WaitControl(&req, std::chrono::milliseconds(0))) {
+      comm->Reply(req.command_id, req.client_id, false,
+                  o.wait_for_start ? "the session has not started yet (START_SESSION first)"
+                                   : "the session has not started yet (the servo starts after --start-after)");
+    }
+  };
   if (o.wait_for_start && comm) {
     std::printf("kwsim-server: serving DDS; the servo starts on COMMAND_START_SESSION (kwsim-gui, kwsim-command start)\n");
     std::fflush(stdout);
     std::string trainee;
     while (!g_stop && !comm->WaitStartSession(&trainee, std::chrono::milliseconds(100))) {
+      reject_controls_before_start();
     }
     if (!g_stop) std::printf("kwsim-server: session started%s%s\n", trainee.empty() ? "" : " by trainee ", trainee.c_str());
     std::fflush(stdout);
@@ -201,7 +213,10 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
     const auto start_at = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                                                  std::chrono::duration<double>(o.start_after_s));
-    while (!g_stop && std::chrono::steady_clock::now() < start_at) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    while (!g_stop && std::chrono::steady_clock::now() < start_at) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      reject_controls_before_start();
+    }
   }
   const auto wall0 = std::chrono::steady_clock::now();
   servo->Start(ticks);

@@ -184,22 +184,39 @@ TEST_F(ServerE2E, WaitForStartHoldsTheServoUntilStartSessionWhichNamesTheTrainee
     EXPECT_EQ(s.ticks, 0u);
     EXPECT_STREQ(s.trainee_id, "");
   }
-  auto send = [&](uint64_t id) {
+  auto send = [&](uint64_t id, kwsim_CommandKind kind = kwsim_COMMAND_START_SESSION) {
     kwsim_Command c{};
     std::snprintf(c.client_id, sizeof c.client_id, "test-gui");
     c.command_id = id;
-    c.kind = kwsim_COMMAND_START_SESSION;
-    std::snprintf(c.text, sizeof c.text, "trainee-7");
+    c.kind = kind;
+    if (kind == kwsim_COMMAND_START_SESSION) std::snprintf(c.text, sizeof c.text, "trainee-7");
+    if (kind == kwsim_COMMAND_SET_PARAMETER) std::snprintf(c.text, sizeof c.text, "thrust_scale");
+    c.value = 2.5;
+    c.wire_id = 1;
     cmd_w.Write(c);
   };
+  // Before the start, what the servo or the main loop would apply is
+  // answered at once: refused, with why (not left to time out).
+  send(11, kwsim_COMMAND_SELECT_WIRE);
+  send(12, kwsim_COMMAND_SET_PARAMETER);
+  std::map<uint64_t, std::pair<int, std::string>> replies;
+  auto collect = [&](size_t n) {
+    for (auto end = std::chrono::steady_clock::now() + 10s; replies.size() < n && std::chrono::steady_clock::now() < end;) {
+      reply_r.WaitTakeEach([&](const kwsim_CommandReply& r, const dds::SampleInfo&) {
+        replies[r.command_id] = {r.status, r.reason};
+      }, 100ms);
+    }
+  };
+  collect(2);
+  ASSERT_EQ(replies.size(), 2u);
+  for (uint64_t id : {11u, 12u}) {
+    EXPECT_EQ(replies[id].first, kwsim_COMMAND_REJECTED) << id;
+    EXPECT_NE(replies[id].second.find("not started yet"), std::string::npos) << replies[id].second;
+  }
+  replies.clear();
   send(1);
   send(2);  // a second press
-  std::map<uint64_t, std::pair<int, std::string>> replies;
-  for (auto end = std::chrono::steady_clock::now() + 10s; replies.size() < 2 && std::chrono::steady_clock::now() < end;) {
-    reply_r.WaitTakeEach([&](const kwsim_CommandReply& r, const dds::SampleInfo&) {
-      replies[r.command_id] = {r.status, r.reason};
-    }, 100ms);
-  }
+  collect(2);
   ASSERT_EQ(replies.size(), 2u);
   EXPECT_EQ(replies[1].first, kwsim_COMMAND_ACCEPTED) << replies[1].second;
   EXPECT_EQ(replies[2].first, kwsim_COMMAND_REJECTED);
