@@ -1,6 +1,7 @@
 // The desk device's 1 kHz DeviceInput publisher (publisher.h).
 #include "client/desk/publisher.h"
 
+#include <dirent.h>
 #include <pthread.h>
 #include <sched.h>
 #include <time.h>
@@ -8,6 +9,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 #include "common/rt/thread_priority.h"
@@ -30,6 +32,30 @@ int64_t MonotonicNs() noexcept {
   timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+std::string RaiseThreadsExcept(std::initializer_list<pid_t> keep, int priority) {
+  DIR* dir = opendir("/proc/self/task");
+  if (dir == nullptr) return std::string("unchanged (/proc/self/task: ") + std::strerror(errno) + ")";
+  int raised = 0;
+  std::string refused;
+  while (const dirent* e = readdir(dir)) {
+    if (e->d_name[0] < '0' || e->d_name[0] > '9') continue;
+    const auto tid = static_cast<pid_t>(std::strtol(e->d_name, nullptr, 10));
+    bool kept = false;
+    for (pid_t k : keep) kept = kept || k == tid;
+    if (kept) continue;
+    sched_param sp{};
+    sp.sched_priority = priority;
+    if (sched_setscheduler(tid, SCHED_FIFO, &sp) == 0) {
+      ++raised;
+    } else if (errno != ESRCH) {
+      refused = std::strerror(errno);
+    }
+  }
+  closedir(dir);
+  if (!refused.empty()) return "at their nice value (SCHED_FIFO refused: " + refused + ")";
+  return "SCHED_FIFO " + std::to_string(priority) + " (" + std::to_string(raised) + ")";
 }
 
 DeskPublisher::DeskPublisher(const dds::Participant& participant, PublisherOptions options)
@@ -60,7 +86,8 @@ std::string DeskPublisher::scheduling() const {
   return "nice " + std::to_string(tid ? rt::ThreadNice(tid) : 0) + " (" + sched_note_ + ")";
 }
 
-void DeskPublisher::Tick(int64_t now_ns) noexcept {
+void DeskPublisher::Tick(int64_t now_ns, int64_t late_ns) noexcept {
+  st_.max_late_ns = std::max(st_.max_late_ns, late_ns);
   OperatorCommand c;
   if (command_.TryLoad(&c)) cmd_ = c;  // a store in progress: the previous command one tick longer
   const double period_s = 1.0 / options_.rate_hz;
@@ -82,12 +109,16 @@ void DeskPublisher::Tick(int64_t now_ns) noexcept {
     sample_.stamp_ns = static_cast<uint64_t>(stamp);
     try {
       writer_.Write(sample_);
+      st_.max_write_ns = std::max(st_.max_write_ns, MonotonicNs() - stamp);
       ++st_.published;
       if (st_.published == 1) st_.first_stamp_ns = sample_.stamp_ns;
       st_.last_stamp_ns = sample_.stamp_ns;
       if (last_write_ns_) {
         const int64_t gap = stamp - last_write_ns_;
-        st_.max_gap_ns = std::max(st_.max_gap_ns, gap);
+        if (gap > st_.max_gap_ns) {
+          st_.max_gap_ns = gap;
+          st_.worst_gap_at_ns = stamp;
+        }
         if (gap > 2000000) ++st_.gaps_over_2ms;
         if (gap > 5000000) ++st_.gaps_over_5ms;
       }
@@ -121,13 +152,14 @@ void DeskPublisher::Run() {
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &deadline, nullptr) == EINTR) {
     }
     const int64_t now = MonotonicNs();
-    if (now - next_ns > period_ns) {
+    const int64_t late = now - next_ns;
+    if (late > period_ns) {
       // Woke a period or more late: go on from now instead of bursting
       // through the missed deadlines (the samples would carry no news).
       ++st_.late_wakeups;
       next_ns = now;
     }
-    Tick(now);
+    Tick(now, late);
   }
 }
 

@@ -15,6 +15,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <initializer_list>
 #include <string>
 #include <thread>
 
@@ -43,6 +44,9 @@ struct PublisherStatus {
   uint64_t gaps_over_2ms = 0;
   uint64_t gaps_over_5ms = 0;     // each would have made the server call the device stale
   uint64_t late_wakeups = 0;      // woke more than one period after the deadline (no catch-up burst follows)
+  int64_t max_late_ns = 0;        // wake-up after the deadline, worst
+  int64_t max_write_ns = 0;       // one dds_write, worst
+  int64_t worst_gap_at_ns = 0;    // stamp of the sample that ended the longest gap
   uint64_t write_errors = 0;
 };
 
@@ -66,7 +70,8 @@ class DeskPublisher {
 
   // One wake-up of the loop at `now_ns` (CLOCK_MONOTONIC), exposed for the
   // allocation test: command, step, write, statistics.
-  void Tick(int64_t now_ns) noexcept;
+  // `late_ns`: how long after its deadline the loop woke.
+  void Tick(int64_t now_ns, int64_t late_ns = 0) noexcept;
 
  private:
   void Run();
@@ -90,5 +95,9 @@ class DeskPublisher {
 };
 
 int64_t MonotonicNs() noexcept;
+
+// Every thread of this process but `keep` to SCHED_FIFO `priority` (the DDS
+// threads beside the publisher); "SCHED_FIFO 60 (n threads)" or why not.
+std::string RaiseThreadsExcept(std::initializer_list<pid_t> keep, int priority);
 
 }  // namespace kwsim::desk
