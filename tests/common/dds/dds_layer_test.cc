@@ -193,7 +193,7 @@ TEST(DdsConfig, MalformedConfigFileIsNamedInTheError) {
 // The lab profile ships with a placeholder address; with this machine's
 // loopback address in its place it must be a config Cyclone accepts.
 TEST(DdsConfig, LabProfileIsAcceptedByCyclone) {
-  std::ifstream in(std::string(KWSIM_SOURCE_DIR) + "/deploy/cyclonedds-lab.xml");
+  std::ifstream in(std::filesystem::path(KWSIM_SOURCE_DIR) / "deploy/cyclonedds-lab.xml");
   ASSERT_TRUE(in.good());
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::string placeholder = "192.168.10.10\"/>\n      </Interfaces>";

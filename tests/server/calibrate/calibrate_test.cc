@@ -82,7 +82,7 @@ class CalibrateCli : public CalibrateTest {};
 
 constexpr const char* kHeader = "rpm,thrust_N,cortical_thickness_mm,time_s\n";
 
-std::string PaperTable() { return std::string(KWSIM_SOURCE_DIR) + "/deploy/calibration/paper-table3.csv"; }
+std::string PaperTable() { return (std::filesystem::path(KWSIM_SOURCE_DIR) / "deploy/calibration/paper-table3.csv").string(); }
 
 // ---------------------------------------------------------------- the fit
 
