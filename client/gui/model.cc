@@ -1,6 +1,8 @@
 // kwsim-gui's model: the command log, the pedal's schedule, the enable rules.
 #include "client/gui/model.h"
 
+#include "client/core/session_mirror.h"
+
 #include <cstdio>
 
 #include "common/validate/validate.h"
@@ -235,17 +237,7 @@ ParamSlider* GuiModel::FindParam(const std::string& name) {
   return nullptr;
 }
 
-const char* StateName(kwsim_DrillState s) {
-  switch (s) {
-    case kwsim_DRILL_FREE: return "Free";
-    case kwsim_DRILL_POINT_LOCKED: return "Point locked";
-    case kwsim_DRILL_AXIS_LOCKED: return "Axis locked";
-    case kwsim_DRILL_FULLY_LOCKED: return "Fully locked";
-    case kwsim_DRILL_SHIFT_WIRE: return "Shift wire";
-    case kwsim_DRILL_ALIGN_WIRE: return "Align wire";
-  }
-  return "?";
-}
+const char* StateName(kwsim_DrillState s) { return client::ToString(s); }
 
 const char* StateKey(kwsim_DrillState s) {
   switch (s) {

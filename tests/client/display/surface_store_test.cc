@@ -63,16 +63,18 @@ Eigen::AlignedBox3d Bounds(const TriangleMesh& m) {
 }
 
 // The 4th metacarpal region of the hand phantom (bone, soft tissue, the
-// tendons, nerves and vessels near it), 0.25 mm voxels.
+// tendons, nerves and vessels near it), 0.5 mm voxels (the 0.25 mm default
+// takes a minute under ASan here; the bricks and cells are the same code).
 volume::Volume Phantom() {
   volume::PhantomParams p;
-  p.voxel_size_m = 0.25e-3;
+  p.voxel_size_m = 0.5e-3;
   p.region_H = volume::BoneBox_H(volume::FindBone("metacarpal_4"), 4e-3);
   return volume::BuildHandPhantom(p);
 }
 
 TEST(SurfaceStore, RemeshedBricksAfterAnErosionBatchEqualAFromScratchMesh) {
   volume::Volume vol = Phantom();
+  const size_t intact_bone_triangles = volume::ExtractSurface(vol, volume::kBoneMask, 1).triangle_count();
   SurfaceStore store;
   const UpdateStats first = store.Rebuild(vol);
   std::vector<ChunkMesh> uploaded = store.TakeDirtyChunks();
@@ -89,7 +91,7 @@ TEST(SurfaceStore, RemeshedBricksAfterAnErosionBatchEqualAFromScratchMesh) {
   std::array<int32_t, 512> ids{};
   volume::BrickIdSink sink(ids);
   const volume::ErodeResult r = vol.ErodeCapsule(out_W, in_W, 0.8e-3, volume::kBoneMask, sink);
-  ASSERT_GT(r.voxels_removed, 100);
+  ASSERT_GT(r.voxels_removed, 20);
   ASSERT_FALSE(sink.overflowed());
   std::vector<int32_t> changed(sink.ids().begin(), sink.ids().end());
 
@@ -150,7 +152,7 @@ TEST(SurfaceStore, RemeshedBricksAfterAnErosionBatchEqualAFromScratchMesh) {
   EXPECT_EQ(again.bricks_remeshed, 0u);
   EXPECT_TRUE(store.TakeDirtyChunks().empty());
   // The bore shows: more bone triangles than before the erosion.
-  EXPECT_GT(store.triangle_count(Surface::kBone), volume::ExtractSurface(Phantom(), volume::kBoneMask, 1).triangle_count());
+  EXPECT_GT(store.triangle_count(Surface::kBone), intact_bone_triangles);
 }
 
 TEST(SurfaceStore, BadOptionsAreRejectedByName) {
