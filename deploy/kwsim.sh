@@ -143,14 +143,17 @@ cmd_demo() {
   (cd "$ROOT" && exec "$bin/kwsim-gui" --headless --script deploy/demo-gui.json --state-json out/gui-state.json \
     --screenshot out/gui-final.png --exit-when-gone --duration 600) >"$ROOT/out/gui.log" 2>&1 &
   local gui=$!
-  log "demo: the default scenario (embedded hand phantom, scripted operator) on kwsim-server, virtual clock, DDS on loopback"
+  log "demo: the default scenario (embedded hand phantom, scripted operator) on kwsim-server, real-time clock (100 s), DDS on loopback"
   local status=0
+  # --clock realtime: the displays and the GUI see the procedure as a trainee
+  # would (on the virtual clock the 100 s run takes 1.5 s, and every
+  # transition screenshot would show its end).
   # --wait-for-start: the clients join, the displays mesh the hand and the
   # X-ray client takes its shots of the intact hand before the session is
   # started (kwsim-command start, as the GUI's Start button would);
   # --linger 10: the shots after the drilling, and every client gets the
   # final volume and status.
-  "$bin/kwsim-server" --scenario default --device sim --clock virtual --wait-for-start --linger 10 \
+  "$bin/kwsim-server" --scenario default --device sim --clock realtime --wait-for-start --linger 10 \
     --summary-json "$ROOT/out/summary.json" "$@" >"$ROOT/out/server.log" 2>&1 &
   local server=$!
   local cmd=("$bin/kwsim-command" --timeout 30)
@@ -160,7 +163,7 @@ cmd_demo() {
   wait_for_line "$ROOT/out/display.log" "surfaces built" "$display" 120 || log "demo: the surgeon-view display has no surfaces yet"
   wait_for_line "$ROOT/out/display-anaglyph.log" "surfaces built" "$display2" 120 || log "demo: the anaglyph display has no surfaces yet"
   "${cmd[@]}" start --trainee demo-trainee >&2 || status=$?
-  # The scripted procedure runs as fast as the CPU allows; then the server lingers.
+  # The scripted procedure runs its 100 s; then the server lingers.
   wait_for_line "$ROOT/out/server.log" "run done" "$server" 600 || true
   for view in ap lateral; do
     "${cmd[@]}" xray-shot --view "$view" --label "xray-after-$view" >&2 || status=$?
