@@ -1,7 +1,6 @@
 // The desk device's 1 kHz DeviceInput publisher (publisher.h).
 #include "client/desk/publisher.h"
 
-#include <dirent.h>
 #include <pthread.h>
 #include <sched.h>
 #include <time.h>
@@ -11,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <vector>
 
 #include "common/rt/thread_priority.h"
 
@@ -35,16 +35,12 @@ int64_t MonotonicNs() noexcept {
 }
 
 std::string RaiseThreadsExcept(std::initializer_list<pid_t> keep, int priority) {
-  DIR* dir = opendir("/proc/self/task");
-  if (dir == nullptr) return std::string("unchanged (/proc/self/task: ") + std::strerror(errno) + ")";
+  std::string error;
+  const std::vector<pid_t> ids = rt::ThreadIdsExcept(keep, &error);
+  if (!error.empty()) return "unchanged (" + error + ")";
   int raised = 0;
   std::string refused;
-  while (const dirent* e = readdir(dir)) {
-    if (e->d_name[0] < '0' || e->d_name[0] > '9') continue;
-    const auto tid = static_cast<pid_t>(std::strtol(e->d_name, nullptr, 10));
-    bool kept = false;
-    for (pid_t k : keep) kept = kept || k == tid;
-    if (kept) continue;
+  for (pid_t tid : ids) {
     sched_param sp{};
     sp.sched_priority = priority;
     if (sched_setscheduler(tid, SCHED_FIFO, &sp) == 0) {
@@ -53,7 +49,6 @@ std::string RaiseThreadsExcept(std::initializer_list<pid_t> keep, int priority) 
       refused = std::strerror(errno);
     }
   }
-  closedir(dir);
   if (!refused.empty()) return "at their nice value (SCHED_FIFO refused: " + refused + ")";
   return "SCHED_FIFO " + std::to_string(priority) + " (" + std::to_string(raised) + ")";
 }

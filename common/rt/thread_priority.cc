@@ -20,20 +20,34 @@ int ThreadNice(pid_t tid) {
   return getpriority(PRIO_PROCESS, static_cast<id_t>(tid));
 }
 
-ReniceResult ReniceThreadsExcept(std::initializer_list<pid_t> keep, int value) {
-  ReniceResult r;
+std::vector<pid_t> ThreadIdsExcept(std::initializer_list<pid_t> keep, std::string* error) {
+  std::vector<pid_t> ids;
   DIR* dir = opendir("/proc/self/task");
   if (dir == nullptr) {
-    r.failed = 1;
-    r.error = std::string("/proc/self/task: ") + std::strerror(errno);
-    return r;
+    *error = std::string("/proc/self/task: ") + std::strerror(errno);
+    return ids;
   }
   while (const dirent* e = readdir(dir)) {
     if (e->d_name[0] < '0' || e->d_name[0] > '9') continue;
     const auto tid = static_cast<pid_t>(std::strtol(e->d_name, nullptr, 10));
     bool kept = false;
     for (pid_t k : keep) kept = kept || k == tid;
-    if (kept) continue;
+    if (!kept) ids.push_back(tid);
+  }
+  closedir(dir);
+  return ids;
+}
+
+ReniceResult ReniceThreadsExcept(std::initializer_list<pid_t> keep, int value) {
+  ReniceResult r;
+  std::string error;
+  const std::vector<pid_t> ids = ThreadIdsExcept(keep, &error);
+  if (!error.empty()) {
+    r.failed = 1;
+    r.error = error;
+    return r;
+  }
+  for (pid_t tid : ids) {
     if (ThreadNice(tid) >= value) {
       ++r.reniced;
       continue;
@@ -45,7 +59,6 @@ ReniceResult ReniceThreadsExcept(std::initializer_list<pid_t> keep, int value) {
       r.error = "thread " + std::to_string(tid) + ": " + std::strerror(errno);
     }
   }
-  closedir(dir);
   return r;
 }
 

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <string>
+#include <vector>
 
 namespace kwsim::rt {
 
@@ -36,6 +37,10 @@ struct ReniceResult {
 // lowering one that is already nicer (that would need privilege). Threads
 // created later inherit their creator's value.
 ReniceResult ReniceThreadsExcept(std::initializer_list<pid_t> keep, int value);
+
+// The kernel ids of this process' threads (/proc/self/task) except `keep`;
+// empty with *error set when the list cannot be read.
+std::vector<pid_t> ThreadIdsExcept(std::initializer_list<pid_t> keep, std::string* error);
 
 // Every thread of this process, the caller included, to nice `value`
 // (a client process calls this before it creates its DDS participant).
