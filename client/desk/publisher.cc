@@ -38,18 +38,8 @@ std::string RaiseThreadsExcept(std::initializer_list<pid_t> keep, int priority) 
   std::string error;
   const std::vector<pid_t> ids = rt::ThreadIdsExcept(keep, &error);
   if (!error.empty()) return "unchanged (" + error + ")";
-  int raised = 0;
-  std::string refused;
-  for (pid_t tid : ids) {
-    sched_param sp{};
-    sp.sched_priority = priority;
-    if (sched_setscheduler(tid, SCHED_FIFO, &sp) == 0) {
-      ++raised;
-    } else if (errno != ESRCH) {
-      refused = std::strerror(errno);
-    }
-  }
-  if (!refused.empty()) return "at their nice value (SCHED_FIFO refused: " + refused + ")";
+  const int raised = rt::RaiseThreadsToFifo(ids, priority, &error);
+  if (!error.empty()) return "at their nice value (SCHED_FIFO refused: " + error + ")";
   return "SCHED_FIFO " + std::to_string(priority) + " (" + std::to_string(raised) + ")";
 }
 

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 
@@ -20,7 +21,7 @@ int ThreadNice(pid_t tid) {
   return getpriority(PRIO_PROCESS, static_cast<id_t>(tid));
 }
 
-std::vector<pid_t> ThreadIdsExcept(std::initializer_list<pid_t> keep, std::string* error) {
+std::vector<pid_t> ThreadIdsExcept(const std::vector<pid_t>& keep, std::string* error) {
   std::vector<pid_t> ids;
   DIR* dir = opendir("/proc/self/task");
   if (dir == nullptr) {
@@ -38,7 +39,46 @@ std::vector<pid_t> ThreadIdsExcept(std::initializer_list<pid_t> keep, std::strin
   return ids;
 }
 
-ReniceResult ReniceThreadsExcept(std::initializer_list<pid_t> keep, int value) {
+std::string ThreadName(pid_t tid) {
+  const std::string path = "/proc/self/task/" + std::to_string(tid) + "/comm";
+  std::FILE* f = std::fopen(path.c_str(), "r");
+  if (f == nullptr) return {};
+  char buf[32] = {};
+  const size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+  std::fclose(f);
+  std::string name(buf, n);
+  while (!name.empty() && name.back() == '\n') name.pop_back();
+  return name;
+}
+
+int RaiseThreadsToFifo(const std::vector<pid_t>& tids, int priority, std::string* error) {
+  int raised = 0;
+  for (pid_t tid : tids) {
+    sched_param sp{};
+    sp.sched_priority = priority;
+    if (sched_setscheduler(tid, SCHED_FIFO, &sp) == 0) {
+      ++raised;
+    } else if (errno != ESRCH) {  // a thread that just ended is no failure
+      *error = std::strerror(errno);
+    }
+  }
+  return raised;
+}
+
+std::vector<pid_t> ThreadIdsNamed(const std::vector<std::string>& names, std::string* error) {
+  std::vector<pid_t> named;
+  for (pid_t tid : ThreadIdsExcept({}, error)) {
+    const std::string name = ThreadName(tid);
+    for (const std::string& n : names)
+      if (name == n) {
+        named.push_back(tid);
+        break;
+      }
+  }
+  return named;
+}
+
+ReniceResult ReniceThreadsExcept(const std::vector<pid_t>& keep, int value) {
   ReniceResult r;
   std::string error;
   const std::vector<pid_t> ids = ThreadIdsExcept(keep, &error);

@@ -12,7 +12,6 @@
 #include <sys/types.h>
 
 #include <cstdint>
-#include <initializer_list>
 #include <string>
 #include <vector>
 
@@ -36,11 +35,22 @@ struct ReniceResult {
 // Sets every thread of this process except `keep` to nice `value`, never
 // lowering one that is already nicer (that would need privilege). Threads
 // created later inherit their creator's value.
-ReniceResult ReniceThreadsExcept(std::initializer_list<pid_t> keep, int value);
+ReniceResult ReniceThreadsExcept(const std::vector<pid_t>& keep, int value);
 
 // The kernel ids of this process' threads (/proc/self/task) except `keep`;
 // empty with *error set when the list cannot be read.
-std::vector<pid_t> ThreadIdsExcept(std::initializer_list<pid_t> keep, std::string* error);
+std::vector<pid_t> ThreadIdsExcept(const std::vector<pid_t>& keep, std::string* error);
+
+// The kernel ids of this process' threads whose name (/proc/self/task/N/comm,
+// as pthread_setname_np set it) is one of `names`.
+std::vector<pid_t> ThreadIdsNamed(const std::vector<std::string>& names, std::string* error);
+
+// Puts each of `tids` under SCHED_FIFO at `priority` (needs CAP_SYS_NICE or
+// rtprio). Returns how many are now there; a refusal's reason in *error.
+int RaiseThreadsToFifo(const std::vector<pid_t>& tids, int priority, std::string* error);
+
+// A thread's name as the kernel keeps it ("" when it has ended).
+std::string ThreadName(pid_t tid);
 
 // Every thread of this process, the caller included, to nice `value`
 // (a client process calls this before it creates its DDS participant).

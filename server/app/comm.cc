@@ -1,5 +1,6 @@
 #include "server/app/comm.h"
 
+#include <pthread.h>
 #include <time.h>
 
 #include <chrono>
@@ -556,6 +557,7 @@ struct CommBridge::Impl {
     servo->set_tool_publication(options.toolstate_every_ticks, options.remote != nullptr);
     comm_thread = std::thread([this] { Loop(); });
     rx_thread = std::thread([this] { ReceiveLoop(); });
+    pthread_setname_np(rx_thread.native_handle(), kReceiverThreadName);
     tool_thread = std::thread([this] { ToolLoop(); });
   }
 

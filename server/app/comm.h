@@ -25,12 +25,23 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "common/dds/participant.h"
 #include "server/app/remote_device.h"
 #include "server/app/servo.h"
 
 namespace kwsim::server {
+
+// The receiver thread's name (commands, DeviceInput, HandPose).
+inline constexpr const char* kReceiverThreadName = "kwsim-rx";
+
+// The threads a remote device's samples pass on their way to the servo:
+// Cyclone's receive threads (one "recv", or per-socket "recvUC"/"recvMC"),
+// its user-data delivery queue, and our receiver (ServoLoop::set_device_path_threads).
+inline std::vector<std::string> DevicePathThreadNames() {
+  return {"recv", "recvUC", "recvMC", "dq.user", kReceiverThreadName};
+}
 
 struct CommOptions {
   std::string dds_config;       // empty: the loopback profile

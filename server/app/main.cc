@@ -164,6 +164,7 @@ int main(int argc, char** argv) {
     }
     auto s = std::make_unique<server::ServoLoop>(*model, *state, *dev, clock, sim_device.get());
     s->set_spin_us(o.spin_us);
+    if (remote) s->set_device_path_threads(server::DevicePathThreadNames());
     return s;
   };
   servo = make_servo();

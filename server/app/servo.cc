@@ -64,7 +64,7 @@ SchedulingReport ServoLoop::SetUpRealtime() {
     r.note += std::string("mlockall refused (") + std::strerror(errno) + "); ";
   }
   sched_param sp{};
-  sp.sched_priority = 80;
+  sp.sched_priority = kServoFifoPriority;
   const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
   if (rc == 0) {
     r.realtime_granted = true;
@@ -120,17 +120,34 @@ void ServoLoop::Resume() { pause_requested_ = false; }
 void ServoLoop::Run(uint64_t ticks) {
   if (clock_ == ClockMode::kRealtime) {
     scheduling_ = SetUpRealtime();
-    if (!scheduling_.realtime_granted) {
+    std::string error;
+    const std::vector<pid_t> device_path = rt::ThreadIdsNamed(device_path_threads_, &error);
+    if (!error.empty()) scheduling_.note += "; device path threads unknown (" + error + ")";
+    if (scheduling_.realtime_granted) {
+      if (!device_path.empty()) {
+        scheduling_.device_path_threads = rt::RaiseThreadsToFifo(device_path, kDevicePathFifoPriority, &error);
+        scheduling_.note += "the " + std::to_string(scheduling_.device_path_threads) + " device path threads SCHED_FIFO " +
+                            std::to_string(kDevicePathFifoPriority) +
+                            (error.empty() ? std::string() : " (some refused: " + error + ")");
+      }
+    } else {
       // The unprivileged remedy: every other server thread (DDS's, the
-      // publishers, the receiver) yields to this one; the thread that
-      // started us stays, so a restarted servo is created at nice 0 again.
+      // publishers) yields to this one; the thread that started us stays,
+      // so a restarted servo is created at nice 0 again, and so does the
+      // device's path (a stale sample is a fault).
       const std::string slice = rt::RequestFairSlice(100000);
       if (!slice.empty()) scheduling_.note += "; short slice refused (" + slice + ")";
-      const rt::ReniceResult rn = rt::ReniceThreadsExcept({starter_tid_, rt::CurrentThreadId()}, rt::kServerBackgroundNice);
+      std::vector<pid_t> keep = device_path;
+      keep.push_back(starter_tid_);
+      keep.push_back(rt::CurrentThreadId());
+      const rt::ReniceResult rn = rt::ReniceThreadsExcept(keep, rt::kServerBackgroundNice);
+      scheduling_.device_path_threads = static_cast<int>(device_path.size());
       if (rn.failed == 0) {
         scheduling_.others_nice = rt::kServerBackgroundNice;
         scheduling_.note += "; the server's other " + std::to_string(rn.reniced) + " threads at nice " +
                             std::to_string(rt::kServerBackgroundNice);
+        if (!device_path.empty())
+          scheduling_.note += ", the " + std::to_string(device_path.size()) + " device path threads at nice 0";
       } else {
         scheduling_.note += "; lowering the other threads failed (" + rn.error + ")";
       }

@@ -17,6 +17,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "common/rt/histogram.h"
 #include "common/rt/seqlock.h"
@@ -127,6 +128,9 @@ struct SchedulingReport {
   // Without SCHED_FIFO: the nice value every other thread of the server was
   // raised to so the servo (nice 0) wins the CPU (0: not done).
   int others_nice = 0;
+  // The threads that carry a remote device's samples to the servo (see
+  // set_device_path_threads): how many were kept at the servo's side.
+  int device_path_threads = 0;
   std::string note;               // why not, when not
 };
 
@@ -189,6 +193,15 @@ class ServoLoop {
   // follows it (real time as well).
   void OnStateReplaced();
   // Real-time clock: sleep to this long before each deadline, then spin.
+  // Non-RT, before Start. Names of threads (pthread names) on the path of a
+  // remote device's samples: the DDS receive and delivery threads and our
+  // receiver. With SCHED_FIFO they run at kDevicePathFifoPriority, below the
+  // servo and above every normal thread; without it they stay at nice 0
+  // instead of joining the other threads at kServerBackgroundNice. A late
+  // wake-up of any of them is a stale device, a fault.
+  void set_device_path_threads(std::vector<std::string> names) { device_path_threads_ = std::move(names); }
+  static constexpr int kServoFifoPriority = 80;
+  static constexpr int kDevicePathFifoPriority = 70;
   void set_spin_us(double us) { spin_ns_ = static_cast<int64_t>(us * 1e3); }
   // Tests: runs ticks on the calling thread with the virtual clock.
   void RunInline(uint64_t ticks);
@@ -223,6 +236,7 @@ class ServoLoop {
   pid_t starter_tid_ = 0;  // the thread that called Start: it keeps its priority
   int64_t spin_ns_ = 100000;  // 100 µs: see set_spin_us  // scheduling_ is set; the loop runs
   SchedulingReport scheduling_;
+  std::vector<std::string> device_path_threads_;
   BoneMesherThread mesher_;
   bool mesher_running_ = false;
 

@@ -2,13 +2,17 @@
 // virtual-time summary, a late joiner rebuilding the eroded volume, commands
 // rejected with reasons while the servo goes on, a remote device going silent.
 #include <gtest/gtest.h>
+#include <sched.h>
+#include <sys/resource.h>
 #include <time.h>
 
 #include <array>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <thread>
@@ -362,6 +366,44 @@ TEST_F(ServerE2E, RemoteDeviceSilenceIsReportedStaleAndRendersNothing) {
   dds::Reader<kwsim_ToolState> tool_r(p);
   dds::Reader<kwsim_DeviceWrench> wrench_r(p);
   ASSERT_TRUE(in_w.WaitForReaders(1, 20s));
+  {
+    // The samples' path keeps the servo's side: with SCHED_FIFO granted the
+    // DDS receive/delivery threads and the receiver run at FIFO 70 (below
+    // the servo's 80); without, at nice 0 while the rest go to nice 5. A
+    // receiver at nice 5 woke 11 ms late under CI load: a stale device.
+    const bool granted = server->output().find("real-time scheduling granted") != std::string::npos;
+    std::map<std::string, std::pair<int, int>> sched;  // name -> (policy, nice or rt priority)
+    const std::string task = "/proc/" + std::to_string(server->pid()) + "/task";
+    for (const auto& e : std::filesystem::directory_iterator(task)) {
+      std::ifstream comm(e.path() / "comm");
+      std::string name;
+      std::getline(comm, name);
+      const pid_t tid = static_cast<pid_t>(std::stoi(e.path().filename().string()));
+      const int policy = sched_getscheduler(tid);
+      sched_param sp{};
+      sched_getparam(tid, &sp);
+      errno = 0;
+      const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(tid));
+      sched[name] = {policy, policy == SCHED_FIFO ? sp.sched_priority : nice};
+    }
+    std::printf("[sched] %s:", granted ? "SCHED_FIFO granted" : "no SCHED_FIFO");
+    for (const auto& [name, ps] : sched) std::printf(" %s=%s%d", name.c_str(), ps.first == SCHED_FIFO ? "fifo" : "nice", ps.second);
+    std::printf("\n");
+    for (const char* name : {"kwsim-rx", "recvUC", "dq.user"}) {
+      ASSERT_TRUE(sched.count(name)) << name << " is not a thread of the server";
+      if (granted) {
+        EXPECT_EQ(sched[name], std::make_pair(int{SCHED_FIFO}, 70)) << name;
+      } else {
+        EXPECT_EQ(sched[name], std::make_pair(int{SCHED_OTHER}, 0)) << name;
+      }
+    }
+    ASSERT_TRUE(sched.count("tev"));  // a thread off the device path, for contrast
+    if (granted) {
+      EXPECT_EQ(sched["tev"].first, SCHED_OTHER);
+    } else {
+      EXPECT_EQ(sched["tev"], std::make_pair(int{SCHED_OTHER}, 5));
+    }
+  }
   kwsim_DeviceInput d{};
   std::snprintf(d.device_id, sizeof d.device_id, "test");
   d.pose.orientation.w = 1;
