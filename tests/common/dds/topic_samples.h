@@ -22,6 +22,7 @@ struct SampleStorage {
   std::vector<uint8_t> bytes;
   std::vector<uint32_t> ids;
   std::vector<std::array<char, 33>> names;
+  std::vector<kwsim_RiskApproach> risk_approaches;
 };
 
 inline double V(uint32_t seed, int i) { return seed * 0.001 + i * 1.25 - 3.0; }
@@ -270,7 +271,8 @@ inline void Fill(kwsim_ServerStatus* s, uint32_t k, SampleStorage*) {
   s->overruns = 2; s->device_health = kwsim_DEVICE_STALE; std::snprintf(s->device_name, sizeof s->device_name, "sim");
   s->device_faults = 1; s->force_limit_N = 4.5; s->continuous_load = 0.96875; s->passivity_energy_J = 0.015625; s->passivity_dissipated_J = 0.0078125; s->passivity_active_ticks = 77; s->passivity_damping_Nspm = 2.5; s->state = kwsim_DRILL_SHIFT_WIRE; s->scene_revision = 3; s->edit_seq = 41; s->volume_hash = 0xfeedull;
   s->toolstate_every_ticks = 4; s->toolstate_published = 250ull * k; s->toolstate_dropped = 6; s->dropped_samples = 5;
-  s->stopping = true;
+  s->stopping = true; s->phase = kwsim_SERVO_FINISHED; std::snprintf(s->trainee_id, sizeof s->trainee_id, "trainee-%u", k);
+  s->replay = true; s->replay_speed = 10.0;
 }
 inline std::string Describe(const kwsim_ServerStatus& s) {
   return Text()("session", s.session_id)("attempt", s.attempt_id)("window", s.stats_window_s)("window_end", s.stats_window_end_ns)("stamp", s.stamp_ns)
@@ -279,26 +281,46 @@ inline std::string Describe(const kwsim_ServerStatus& s) {
       ("p999", s.period_error_p999_us)("max", s.period_error_max_us)("c50", s.compute_p50_us)("c99", s.compute_p99_us)
       ("cmax", s.compute_max_us)("ticks", s.ticks)("over", s.overruns)("health", s.device_health)("dev", s.device_name)
       ("faults", s.device_faults)("flim", s.force_limit_N)("load", s.continuous_load)("pe", s.passivity_energy_J)("pd", s.passivity_dissipated_J)("pa", s.passivity_active_ticks)("pb", s.passivity_damping_Nspm)("state", s.state)("rev", s.scene_revision)("edit", s.edit_seq)("hash", s.volume_hash)("every", s.toolstate_every_ticks)
-      ("tpub", s.toolstate_published)("tdrop", s.toolstate_dropped)("drop", s.dropped_samples)("stopping", s.stopping).str();
+      ("tpub", s.toolstate_published)("tdrop", s.toolstate_dropped)("drop", s.dropped_samples)("stopping", s.stopping)("phase", s.phase)("trainee", s.trainee_id)("replay", s.replay)("speed", s.replay_speed).str();
 }
 
 inline void Fill(kwsim_Assessment* s, uint32_t k, SampleStorage* st) {
   *s = {};
-  s->attempt_id = k; std::snprintf(s->trainee, sizeof s->trainee, "trainee-%u", k);
-  std::snprintf(s->scenario_name, sizeof s->scenario_name, "default"); s->duration_s = 95.5; s->transitions = 14;
-  s->slips = 1; s->xray_shots = 6; s->wires_used = 2; s->entry_error_m = 1.5e-3; s->angle_error_rad = 0.08;
-  s->far_cortex_overshoot_m = 2e-3; s->max_force_N = 9.1; s->max_torque_Nm = 0.3; s->score = 71.5;
-  st->names.resize(2);
-  std::snprintf(st->names[0].data(), 33, "flexor_tendon_4");
-  std::snprintf(st->names[1].data(), 33, "digital_artery_%u", k);
-  s->risk_structures_touched = {2, 2, reinterpret_cast<char(*)[33]>(st->names.data()), false};
+  s->session_id = 0xabcdull * k; s->attempt_id = k; std::snprintf(s->trainee_id, sizeof s->trainee_id, "trainee-%u", k);
+  std::snprintf(s->scenario_name, sizeof s->scenario_name, "default"); s->replayed = true; s->complete = true;
+  s->duration_s = 95.5;
+  for (int i = 0; i < 6; ++i) s->time_in_state_s[i] = 1.5 * (i + 1);
+  s->transitions = 14;
+  for (int i = 0; i < 13; ++i) s->transition_counts[i] = static_cast<uint32_t>(i % 3);
+  s->entries = 3; s->slips = 1; s->wires_placed = 2; s->xray_shots = 6; s->fluoro_frames = 45; s->exposure_time_s = 3.25;
+  s->entry_measured = true; s->entry_error_m = 1.5e-3; s->angle_error_rad = 0.08; s->far_cortex_overshoot_m = 2e-3;
+  s->max_force_N = 9.1; s->max_torque_Nm = 0.3; s->max_axial_force_N = 8.5; s->max_continuous_load = 0.75;
+  s->bone_removed_m3 = 2.5e-8; s->risk_margin_m = 1e-3;
+  st->names.resize(0);
+  st->risk_approaches.resize(2);
+  std::snprintf(st->risk_approaches[0].name, sizeof st->risk_approaches[0].name, "flexor_tendon_4");
+  st->risk_approaches[0].label = kwsim_TISSUE_TENDON; st->risk_approaches[0].min_distance_m = -1e-4;
+  st->risk_approaches[0].at_sim_time_s = 12.5;
+  std::snprintf(st->risk_approaches[1].name, sizeof st->risk_approaches[1].name, "digital_artery_%u", k);
+  st->risk_approaches[1].label = kwsim_TISSUE_VESSEL; st->risk_approaches[1].min_distance_m = 5e-4;
+  st->risk_approaches[1].at_sim_time_s = 20.25;
+  s->risk_structures = {2, 2, st->risk_approaches.data(), false};
 }
 inline std::string Describe(const kwsim_Assessment& s) {
   Text t;
-  t("id", s.attempt_id)("trainee", s.trainee)("scn", s.scenario_name)("dur", s.duration_s)("tr", s.transitions)("slips", s.slips)
-   ("shots", s.xray_shots)("wires", s.wires_used)("entry", s.entry_error_m)("angle", s.angle_error_rad)
-   ("over", s.far_cortex_overshoot_m)("F", s.max_force_N)("T", s.max_torque_Nm)("score", s.score);
-  for (uint32_t i = 0; i < s.risk_structures_touched._length; ++i) t("risk", s.risk_structures_touched._buffer[i]);
+  t("session", s.session_id)("id", s.attempt_id)("trainee", s.trainee_id)("scn", s.scenario_name)("replayed", s.replayed)
+   ("complete", s.complete)("dur", s.duration_s);
+  for (double v : s.time_in_state_s) t("in", v);
+  t("tr", s.transitions);
+  for (uint32_t v : s.transition_counts) t("n", v);
+  t("entries", s.entries)("slips", s.slips)("wires", s.wires_placed)("shots", s.xray_shots)("frames", s.fluoro_frames)
+   ("exp", s.exposure_time_s)("em", s.entry_measured)("entry", s.entry_error_m)("angle", s.angle_error_rad)
+   ("over", s.far_cortex_overshoot_m)("F", s.max_force_N)("T", s.max_torque_Nm)("Fa", s.max_axial_force_N)
+   ("load", s.max_continuous_load)("bone", s.bone_removed_m3)("margin", s.risk_margin_m);
+  for (uint32_t i = 0; i < s.risk_structures._length; ++i) {
+    const kwsim_RiskApproach& r = s.risk_structures._buffer[i];
+    t("risk", r.name)("label", r.label)("d", r.min_distance_m)("at", r.at_sim_time_s);
+  }
   return t.str();
 }
 
