@@ -37,4 +37,24 @@ KWSIM_TOPIC(Assessment, "kwsim/Assessment", kLatched);
 
 #undef KWSIM_TOPIC
 
+// Every topic, for the programs that handle all of them alike (recorder,
+// replay): fn.template operator()<T>() per type, in this order.
+template <typename Fn>
+void ForEachTopicType(Fn&& fn) {
+  fn.template operator()<kwsim_ToolState>();
+  fn.template operator()<kwsim_FsmTransition>();
+  fn.template operator()<kwsim_Scene>();
+  fn.template operator()<kwsim_VolumeChunk>();
+  fn.template operator()<kwsim_VoxelEdit>();
+  fn.template operator()<kwsim_Command>();
+  fn.template operator()<kwsim_CommandReply>();
+  fn.template operator()<kwsim_DeviceInput>();
+  fn.template operator()<kwsim_DeviceWrench>();
+  fn.template operator()<kwsim_HandPose>();
+  fn.template operator()<kwsim_XrayRequest>();
+  fn.template operator()<kwsim_XrayImage>();
+  fn.template operator()<kwsim_ServerStatus>();
+  fn.template operator()<kwsim_Assessment>();
+}
+
 }  // namespace kwsim::dds
