@@ -165,6 +165,8 @@ struct CommBridge::Impl {
     scene.device_max_force_N = m.scenario.fixtures.device.peak_force_N;
     scene.device_max_torque_Nm = m.scenario.fixtures.device.peak_torque_Nm;
     scene.thrust_scale = m.scenario.drilling.thrust_scale;
+    Text(scene.device_name, m.scenario.device.name);
+    scene.device_continuous_force_N = m.scenario.fixtures.device.continuous_force_N;
     scene_w.Write(scene);
   }
 

@@ -114,6 +114,7 @@ inline void Fill(kwsim_Scene* s, uint32_t k, SampleStorage* st) {
   s->plan.entry_m = Vec(k, 11); s->plan.direction = {0, 1, 0}; s->plan.target_m = Vec(k, 12);
   s->plan.max_angle_error_rad = 0.1; s->hand_pose = PoseOf(k, 13);
   s->device_max_force_N = 10; s->device_max_torque_Nm = 0.5; s->thrust_scale = 2;
+  std::snprintf(s->device_name, sizeof s->device_name, "Haption Virtuose 6D Desktop"); s->device_continuous_force_N = 3;
 }
 inline std::string Describe(const kwsim_Scene& s) {
   Text t;
@@ -129,7 +130,7 @@ inline std::string Describe(const kwsim_Scene& s) {
   for (uint32_t i = 0; i < s.risk_structures._length; ++i)
     t("risk", s.risk_structures._buffer[i].name)("lab", s.risk_structures._buffer[i].label)("a", s.risk_structures._buffer[i].start_m);
   t("plan", s.plan.bone)("entry", s.plan.entry_m)("dir", s.plan.direction)("tgt", s.plan.target_m)("hand", s.hand_pose)
-   ("F", s.device_max_force_N)("T", s.device_max_torque_Nm)("scale", s.thrust_scale);
+   ("F", s.device_max_force_N)("T", s.device_max_torque_Nm)("scale", s.thrust_scale)("device", s.device_name)("cont", s.device_continuous_force_N);
   return t.str();
 }
 
