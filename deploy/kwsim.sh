@@ -49,6 +49,24 @@ cmd_setup() {
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 }
 
+# The test suite's Node.js side: the MCAP reference readers (@mcap/core,
+# @mcap/nodejs) and Foxglove's OMG IDL decoder read the recorder's files
+# (tests/node/package-lock.json pins them; npm's registry is the source).
+setup_node() {
+  if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+    log "setup: installing Node.js and npm (Debian nodejs, npm)"
+    local sudo=""
+    [ "$(id -u)" -ne 0 ] && sudo="sudo"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends nodejs npm >/dev/null
+  fi
+  local dir="$ROOT/tests/node" stamp="$ROOT/tests/node/node_modules/.kwsim-lock"
+  if [ -f "$stamp" ] && cmp -s "$dir/package-lock.json" "$stamp"; then return 0; fi
+  log "setup: npm ci in tests/node (@mcap/core, @mcap/nodejs, @foxglove/omgidl-parser, @foxglove/omgidl-serialization, fzstd)"
+  npm ci --prefix "$dir" --no-audit --no-fund --loglevel=error >&2
+  cp "$dir/package-lock.json" "$stamp"
+}
+
 configure() {  # configure DIR [cmake args...]
   local dir="$1"; shift
   if [ ! -f "$dir/CMakeCache.txt" ]; then
@@ -143,6 +161,14 @@ cmd_demo() {
   (cd "$ROOT" && exec "$bin/kwsim-gui" --headless --script deploy/demo-gui.json --state-json out/gui-state.json \
     --screenshot out/gui-final.png --exit-when-gone --duration 600) >"$ROOT/out/gui.log" 2>&1 &
   local gui=$!
+  log "demo: kwsim-record (every topic to out/session.mcap) and kwsim-report --live (Assessment on DDS)"
+  "$bin/kwsim-record" -o "$ROOT/out/session.mcap" --until-server-finished --stats-json "$ROOT/out/record-stats.json" \
+    --trainee demo-trainee --status-interval 20 >"$ROOT/out/record.log" 2>&1 &
+  local record=$!
+  "$bin/kwsim-report" --live --out "$ROOT/out/report-live" --json "$ROOT/out/assessment-live.json" --duration 600 \
+    >"$ROOT/out/report-live.log" 2>&1 &
+  local report_live=$!
+  wait_for_line "$ROOT/out/record.log" "recording" "$record" 20 || log "demo: kwsim-record did not start"
   log "demo: the default scenario (embedded hand phantom, scripted operator) on kwsim-server, real-time clock (100 s), DDS on loopback"
   local status=0
   # --clock realtime: the displays and the GUI see the procedure as a trainee
@@ -178,17 +204,34 @@ cmd_demo() {
   wait "$display" || { log "demo: kwsim-display (surgeon view) failed: $(tail -n 2 "$ROOT/out/display.log")"; status=1; }
   wait "$display2" || { log "demo: kwsim-display (anaglyph) failed: $(tail -n 2 "$ROOT/out/display-anaglyph.log")"; status=1; }
   wait "$gui" || { log "demo: kwsim-gui failed: $(tail -n 3 "$ROOT/out/gui.log")"; status=1; }
+  wait "$record" || { log "demo: kwsim-record failed: $(tail -n 3 "$ROOT/out/record.log")"; status=1; }
+  kill -TERM "$report_live" 2>/dev/null || true
+  wait "$report_live" || { log "demo: kwsim-report --live failed: $(tail -n 3 "$ROOT/out/report-live.log")"; status=1; }
+  log "demo: $(grep -m1 'messages in' "$ROOT/out/record.log" | sed 's/^kwsim-record: //')"
+  log "demo: kwsim-report on the recording: out/report/report.html, out/report.json"
+  "$bin/kwsim-report" "$ROOT/out/session.mcap" --out "$ROOT/out/report" --json "$ROOT/out/report.json" \
+    >"$ROOT/out/report.log" 2>&1 || { log "demo: kwsim-report failed: $(tail -n 3 "$ROOT/out/report.log")"; status=1; }
+  # The recording replayed at 20x to an observer, as an instructor reviews a session.
+  log "demo: kwsim-replay of out/session.mcap at 20x, watched by kwsim-observe (out/replay-observe.jsonl)"
+  "$bin/kwsim-observe" --json --exit-when-gone --duration 120 >"$ROOT/out/replay-observe.jsonl" &
+  local replay_observe=$!
+  "$bin/kwsim-replay" "$ROOT/out/session.mcap" --speed 20 --linger 2 --status-interval 0 >"$ROOT/out/replay.log" 2>&1 ||
+    { log "demo: kwsim-replay failed: $(tail -n 3 "$ROOT/out/replay.log")"; status=1; }
+  kill -TERM "$replay_observe" 2>/dev/null || true
+  wait "$replay_observe" || true
+  log "demo: $(tail -n 1 "$ROOT/out/replay.log" | sed 's/^kwsim-replay: //'); the observer saw $(grep -c '"event":"transition"' "$ROOT/out/replay-observe.jsonl" || true) transitions"
   local verified=no
   grep -q '"event":"exit".*"volume_verified":true' "$ROOT/out/observe.jsonl" && verified=yes
   log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
   log "demo: $(tail -n 1 "$ROOT/out/xray.log")"
   log "demo: kwsim-display wrote $(find "$ROOT/out/display-transitions" -name '*.png' 2>/dev/null | wc -l) transition screenshots; $(grep -h "frames, frame mean" "$ROOT/out/display.log" | sed 's/^kwsim-display: //')"
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; server.log, xray.log, display.log, gui.log)"
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; session.mcap: the recording (Foxglove opens it), record-stats.json; report/report.html and report.json: the session report, assessment-live.json: what kwsim-report --live published; replay-observe.jsonl: the replay as an observer saw it; server.log, xray.log, display.log, gui.log)"
   return $status
 }
 
 cmd_test() {
   cmd_setup
+  setup_node
   log "building Release in build/"
   cmd_build
   log "running the suite (Release)"
@@ -201,9 +244,13 @@ cmd_test() {
   build_dir "$BUILD_ASAN"
   log "running the suite under ASan + UBSan"
   # deploy/lsan.supp: what Mesa's GL stack keeps until exit (the GL clients' tests).
+  # -LE release-only: the tests whose figures are timing-bound (1 kHz remote
+  # device streams) or that render many full-size llvmpipe frames (stereo
+  # modes, the drilled hole) run in the Release pass only; the same code runs
+  # under the sanitizers in the other client and server tests.
   ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
     LSAN_OPTIONS="suppressions=$ROOT/deploy/lsan.supp:print_suppressions=0" \
-    ctest --test-dir "$BUILD_ASAN" --output-on-failure -j 2 --timeout 900 -LE no-sanitizer
+    ctest --test-dir "$BUILD_ASAN" --output-on-failure -j 2 --timeout 900 -LE release-only
 }
 
 cmd_bench() {

@@ -9,5 +9,5 @@ add_dependencies(test_desk_script kwsim-desk-device)
 # kwsim_client_gl for OpenCV's headers (the screenshot is read back with imread).
 kwsim_add_test(test_desk_device SOURCES desk_device_test.cc
                LIBS kwsim_sim kwsim_dds kwsim_client_gl kwsim_test_support opencv_imgcodecs nlohmann_json::nlohmann_json
-               TIMEOUT 300 SERIAL)
+               TIMEOUT 300 SERIAL LABELS release-only)
 add_dependencies(test_desk_device kwsim-server kwsim-desk-device)

@@ -1,6 +1,6 @@
 kwsim_add_test(test_server_e2e SOURCES server_e2e_test.cc LIBS kwsim_dds kwsim_sim kwsim_test_support TIMEOUT 240 SERIAL)
 add_dependencies(test_server_e2e kwsim-server)
-kwsim_add_test(test_server_remote_procedure SOURCES remote_device_procedure_test.cc LIBS kwsim_dds kwsim_sim kwsim_test_support TIMEOUT 240 SERIAL)
+kwsim_add_test(test_server_remote_procedure SOURCES remote_device_procedure_test.cc LIBS kwsim_dds kwsim_sim kwsim_test_support TIMEOUT 240 SERIAL LABELS release-only)
 add_dependencies(test_server_remote_procedure kwsim-server)
 kwsim_add_test(test_server_servo_alloc SOURCES servo_alloc_test.cc LIBS kwsim_server_app kwsim_test_alloc)
 kwsim_add_test(test_server_plate_drilling SOURCES plate_drilling_e2e_test.cc LIBS kwsim_dds kwsim_sim kwsim_test_support TIMEOUT 300 SERIAL)
