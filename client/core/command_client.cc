@@ -6,6 +6,9 @@
 #include <cstring>
 #include <fstream>
 
+#include <algorithm>
+
+#include "common/dds/discovery.h"
 #include "common/dds/endpoint.h"
 
 namespace kwsim::client {
@@ -31,10 +34,22 @@ std::string DefaultClientId() {
 }  // namespace
 
 struct CommandClient::Endpoints {
-  explicit Endpoints(const dds::Participant& p) : command_w(p), reply_r(p) {}
+  explicit Endpoints(const dds::Participant& p) : command_w(p), reply_r(p), directory(p) {}
   dds::Writer<kwsim_Command> command_w;
   dds::Reader<kwsim_CommandReply> reply_r;
+  dds::PublicationDirectory directory;
 };
+
+namespace {
+
+// How many of `who` have a Command reader matched with `readers`.
+int CountIn(const std::vector<dds::ParticipantKey>& who, const std::vector<dds::ParticipantKey>& readers) {
+  int n = 0;
+  for (const auto& k : who) n += std::find(readers.begin(), readers.end(), k) != readers.end();
+  return n;
+}
+
+}  // namespace
 
 CommandClient::CommandClient(const dds::Participant& participant, std::string client_id)
     : endpoints_(std::make_unique<Endpoints>(participant)),
@@ -42,11 +57,21 @@ CommandClient::CommandClient(const dds::Participant& participant, std::string cl
 
 CommandClient::~CommandClient() = default;
 
+// The server is the participant that answers: its CommandReply writer
+// matched our reader, and its Command reader our writer. A recorder reads
+// Command too; counting any reader would send before the server listens.
 bool CommandClient::ServerMatched() const {
-  return endpoints_->command_w.MatchedReaders() > 0 && endpoints_->reply_r.MatchedWriters() > 0;
+  return CountIn(endpoints_->reply_r.MatchedWriterParticipants(), endpoints_->command_w.MatchedReaderParticipants()) > 0;
 }
 
-int CommandClient::MatchedCommandReaders() const { return endpoints_->command_w.MatchedReaders(); }
+int CommandClient::MatchedCommandReaders() const {
+  const auto readers = endpoints_->command_w.MatchedReaderParticipants();
+  auto& dir = endpoints_->directory;
+  std::vector<dds::ParticipantKey> acting = dir.Publishing(dds::TopicTraits<kwsim_CommandReply>::kName);
+  for (const auto& k : dir.Publishing(dds::TopicTraits<kwsim_XrayImage>::kName))
+    if (std::find(acting.begin(), acting.end(), k) == acting.end()) acting.push_back(k);
+  return CountIn(acting, readers);
+}
 
 bool CommandClient::WaitForServer(std::chrono::milliseconds timeout) const {
   return dds::PollUntil([&] { return ServerMatched(); }, timeout);

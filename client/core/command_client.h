@@ -44,8 +44,10 @@ class CommandClient {
   // True once a server's Command reader and CommandReply writer are matched.
   bool ServerMatched() const;
   bool WaitForServer(std::chrono::milliseconds timeout) const;
-  // Command readers matched (the server's and, e.g., X-ray clients'): a
-  // command is volatile, so a client that must act on it waits for its reader.
+  // Command readers matched in the participants that act on commands (those
+  // publishing CommandReply: the server; or XrayImage: X-ray clients), not a
+  // recorder's: a command is volatile, so a client that must act on it
+  // waits for its reader.
   int MatchedCommandReaders() const;
 
   // Sends `command` (client_id and command_id are filled here) and waits for

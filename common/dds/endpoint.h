@@ -7,10 +7,13 @@
 
 #include <dds/dds.h>
 
+#include <array>
 #include <chrono>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "common/dds/error.h"
 #include "common/dds/participant.h"
@@ -49,6 +52,31 @@ bool PollUntil(Pred&& done, std::chrono::milliseconds timeout) {
   }
   return true;
 }
+
+// A participant's GUID prefix: which process (participant) an endpoint is in.
+using ParticipantKey = std::array<uint8_t, 16>;
+
+namespace detail {
+// The participants of the endpoints matched with `entity` (a writer's
+// readers when `subscriptions`, else a reader's writers).
+inline std::vector<ParticipantKey> MatchedParticipants(dds_entity_t entity, bool subscriptions, const std::string& name) {
+  dds_instance_handle_t handles[64];
+  const dds_return_t n = subscriptions ? dds_get_matched_subscriptions(entity, handles, 64)
+                                       : dds_get_matched_publications(entity, handles, 64);
+  Check(n, subscriptions ? "dds_get_matched_subscriptions" : "dds_get_matched_publications", name);
+  std::vector<ParticipantKey> keys;
+  for (int i = 0; i < n && i < 64; ++i) {
+    dds_builtintopic_endpoint_t* e = subscriptions ? dds_get_matched_subscription_data(entity, handles[i])
+                                                   : dds_get_matched_publication_data(entity, handles[i]);
+    if (e == nullptr) continue;  // unmatched meanwhile
+    ParticipantKey k;
+    std::memcpy(k.data(), e->participant_key.v, k.size());
+    keys.push_back(k);
+    dds_builtintopic_free_endpoint(e);
+  }
+  return keys;
+}
+}  // namespace detail
 
 struct SampleInfo {
   int64_t source_timestamp_ns = 0;
@@ -89,6 +117,10 @@ class Writer {
     dds_publication_matched_status_t st{};
     Check(dds_get_publication_matched_status(writer_.get(), &st), "dds_get_publication_matched_status", topic_.name());
     return static_cast<int>(st.current_count);
+  }
+  // The participants whose readers matched this writer.
+  std::vector<ParticipantKey> MatchedReaderParticipants() const {
+    return detail::MatchedParticipants(writer_.get(), true, topic_.name());
   }
   // Polls until at least n readers match (discovery), false on timeout.
   bool WaitForReaders(int n, std::chrono::milliseconds timeout) const {
@@ -167,6 +199,10 @@ class Reader {
     dds_subscription_matched_status_t st{};
     Check(dds_get_subscription_matched_status(reader_.get(), &st), "dds_get_subscription_matched_status", topic_.name());
     return static_cast<int>(st.current_count);
+  }
+  // The participants whose writers matched this reader.
+  std::vector<ParticipantKey> MatchedWriterParticipants() const {
+    return detail::MatchedParticipants(reader_.get(), false, topic_.name());
   }
   bool WaitForWriters(int n, std::chrono::milliseconds timeout) const {
     return PollUntil([&] { return MatchedWriters() >= n; }, timeout);

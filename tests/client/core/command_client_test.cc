@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "client/core/command_client.h"
+#include "common/dds/endpoint.h"
 #include "client/core/session_mirror.h"
 #include "common/validate/validate.h"
 #include "tests/server/app/server_fixture.h"
@@ -33,6 +34,25 @@ TEST_F(CommandClientE2E, NoServerIsAnErrorWithinTheTimeout) {
   EXPECT_FALSE(out.reply.has_value());
   EXPECT_NE(out.error.find("no server"), std::string::npos) << out.error;
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s);
+}
+
+TEST_F(CommandClientE2E, ARecordersCommandReaderIsNotTakenForTheServer) {
+  // A recorder reads kwsim/Command and writes nothing: before the server is
+  // up, a command would be lost if its reader counted as the server's.
+  dds::Participant rec({domain_, "", "recorder-like"});
+  dds::Reader<kwsim_Command> rec_commands(rec);
+  dds::Reader<kwsim_CommandReply> rec_replies(rec);
+  dds::Participant p({domain_, "", "gui"});
+  CommandClient c(p, "test-gui");
+  ASSERT_TRUE(rec_commands.WaitForWriters(1, 10s)) << "the recorder-like reader matched our Command writer";
+  std::this_thread::sleep_for(300ms);
+  EXPECT_FALSE(c.ServerMatched());
+  EXPECT_EQ(c.MatchedCommandReaders(), 0);
+  auto server = Server({"--clock", "realtime", "--duration", "20"});
+  ASSERT_TRUE(c.WaitForServer(20s));
+  EXPECT_TRUE(dds::PollUntil([&] { return c.MatchedCommandReaders() == 1; }, 5s)) << c.MatchedCommandReaders();
+  const auto reply = c.Send(CommandClient::SelectWire(1), 2s);
+  EXPECT_TRUE(reply.reply.has_value()) << reply.error;
 }
 
 TEST_F(CommandClientE2E, EveryKindIsAnsweredWithinMillisecondsWhileTheServoRuns) {
