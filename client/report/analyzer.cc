@@ -110,37 +110,6 @@ const char* StateName(int s) {
   return s >= 0 && s < 6 ? kNames[s] : "?";
 }
 
-double SegmentSegmentDistance(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1, double* s_p) {
-  // Closest points of two segments (Ericson, Real-Time Collision Detection 5.1.9).
-  constexpr double kEps = 1e-18;
-  const Vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
-  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  double s = 0.0, t = 0.0;
-  if (a <= kEps && e <= kEps) {
-    s = t = 0.0;
-  } else if (a <= kEps) {
-    t = std::clamp(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e <= kEps) {
-      s = std::clamp(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2), denom = a * e - b * b;
-      s = denom > kEps * a * e ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0.0) {
-        t = 0.0;
-        s = std::clamp(-c / a, 0.0, 1.0);
-      } else if (t > 1.0) {
-        t = 1.0;
-        s = std::clamp((b - c) / a, 0.0, 1.0);
-      }
-    }
-  }
-  if (s_p) *s_p = s;
-  return ((p0 + s * d1) - (q0 + t * d2)).norm();
-}
-
 bool LineCylinderExit(const Vec3& origin, const Vec3& dir, const Vec3& a, const Vec3& b, double radius, double* s_exit) {
   const Vec3 axis = b - a;
   if (axis.squaredNorm() <= 0.0 || radius <= 0.0) return false;

@@ -19,6 +19,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/math/segment.h"
 #include "common/math/spatial.h"
 #include "kwsim.h"
 
@@ -111,8 +112,9 @@ struct AttemptReport {
 kwsim_Assessment ToAssessment(const AttemptReport& report, std::vector<kwsim_RiskApproach>& storage);
 
 // Geometry helpers (public for the tests and for the docs' definitions).
-// Distance between segments [p0,p1] and [q0,q1] (either may be a point).
-double SegmentSegmentDistance(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1, double* s_p = nullptr);
+// Distance between segments [p0,p1] and [q0,q1] (either may be a point):
+// common/math/segment.h, the same closest points the server's contact uses.
+using kwsim::SegmentSegmentDistance;
 // Line p(s) = origin + s*dir (dir unit) against the infinite cylinder of
 // `radius` about the line through a,b: the larger s where the line leaves it;
 // false when the line misses it or runs parallel to its axis.

@@ -5,40 +5,6 @@
 
 namespace kwsim::contact {
 
-void ClosestSegmentParameters(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1, double* s_out,
-                              double* t_out) noexcept {
-  // Minimises |p0 + s d1 − q0 − t d2|² over the unit square (the classic
-  // clamped solution of the 2×2 normal equations).
-  constexpr double kTiny = 1e-24;
-  const Vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
-  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  double s = 0.0, t = 0.0;
-  if (a <= kTiny && e <= kTiny) {
-    // both points
-  } else if (a <= kTiny) {
-    t = std::clamp(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e <= kTiny) {
-      s = std::clamp(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2);
-      const double denom = a * e - b * b;  // ≥ 0; 0 when parallel
-      s = denom > kTiny * a * e ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0.0) {
-        t = 0.0;
-        s = std::clamp(-c / a, 0.0, 1.0);
-      } else if (t > 1.0) {
-        t = 1.0;
-        s = std::clamp((b - c) / a, 0.0, 1.0);
-      }
-    }
-  }
-  *s_out = s;
-  *t_out = t;
-}
-
 int CapsuleTriangleContacts(const Vec3& a, const Vec3& b, double radius_m, const Vec3 v[3],
                             const TriangleEdgeInfo& edges, double max_distance_m, double max_depth_m,
                             CapsuleContact* out) noexcept {

@@ -26,6 +26,7 @@
 
 #include <cstdint>
 
+#include "common/math/segment.h"
 #include "common/math/spatial.h"
 
 namespace kwsim::contact {
@@ -59,9 +60,7 @@ int CapsuleTriangleContacts(const Vec3& a, const Vec3& b, double radius_m, const
                             const TriangleEdgeInfo& edges, double max_distance_m, double max_depth_m,
                             CapsuleContact* out) noexcept;
 
-// Closest points between segments p0–p1 and q0–q1: parameters s, t in [0, 1]
-// of the closest pair p0 + s (p1 − p0), q0 + t (q1 − q0).
-void ClosestSegmentParameters(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1, double* s,
-                              double* t) noexcept;
+// ClosestSegmentParameters: common/math/segment.h.
+using kwsim::ClosestSegmentParameters;
 
 }  // namespace kwsim::contact
