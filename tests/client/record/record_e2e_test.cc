@@ -9,6 +9,7 @@
 #include <time.h>
 
 #include <chrono>
+#include <fstream>
 #include <cstdio>
 #include <string>
 #include <thread>
@@ -237,6 +238,48 @@ TEST_F(RecordE2E, KilledWithSigkillItLeavesAllButTheLastSecond) {
   r.ReadMessages(0, UINT64_MAX, [&](const mcap::MessageView&) { return ++ours, true; });
   EXPECT_EQ(ours, j["stream"]["messages"].get<uint64_t>());
   EXPECT_EQ(server->Wait(60s), 0) << server->output();
+}
+
+TEST_F(RecordE2E, RotatedFilesEachStandAloneAndTogetherHoldEverySample) {
+  const std::string base = (dir_ / "rotated.mcap").string();
+  const std::string stats = (dir_ / "rotated-stats.json").string();
+  auto rec = std::make_unique<Subprocess>(std::vector<std::string>{
+      test::BinPath("kwsim-record"), "-o", base, "--split-duration-s", "1.5", "--until-server-finished",
+      "--status-interval", "0", "--stats-json", stats});
+  ASSERT_TRUE(rec->WaitForLine("kwsim-record: recording", 20s)) << rec->output();
+  auto server = Server({"--clock", "realtime", "--duration", "4", "--linger", "1"});
+  ASSERT_EQ(server->Wait(60s), 0) << server->output();
+  ASSERT_EQ(rec->Wait(30s), 0) << rec->output();
+  std::ifstream sin(stats);
+  const json st = json::parse(sin);
+  const auto files = st["files"].get<std::vector<std::string>>();
+  std::printf("[record] rotation every 1.5 s: %zu files\n", files.size());
+  ASSERT_GE(files.size(), 3u);
+  uint64_t tools = 0, scenes = 0;
+  for (size_t i = 0; i < files.size(); ++i) {
+    char suffix[32];
+    std::snprintf(suffix, sizeof suffix, "-%04zu.mcap", i + 1);
+    EXPECT_NE(files[i].find(suffix), std::string::npos) << files[i];
+    json j;
+    ASSERT_TRUE(test::RunMcapCheck(files[i], &j)) << files[i];
+    // Each file stands alone: a reader of it alone gets the scene and the
+    // volume (re-written at its start), and the session metadata.
+    EXPECT_GE(Count(j, "kwsim/Scene"), 1u) << files[i];
+    EXPECT_GT(Count(j, "kwsim/VolumeChunk"), 100u) << files[i];
+    bool session_meta = false;
+    for (const auto& m : j["metadata"]) session_meta = session_meta || m["name"] == "kwsim.session";
+    EXPECT_TRUE(session_meta) << files[i];
+    std::printf("[record]   %s: %llu ToolStates, %llu Scenes, %llu VolumeChunks\n", files[i].c_str(),
+                static_cast<unsigned long long>(Count(j, "kwsim/ToolState")),
+                static_cast<unsigned long long>(Count(j, "kwsim/Scene")),
+                static_cast<unsigned long long>(Count(j, "kwsim/VolumeChunk")));
+    tools += Count(j, "kwsim/ToolState");
+    scenes += Count(j, "kwsim/Scene");
+  }
+  // Streams are split, not copied: the ToolStates add up to what was received.
+  EXPECT_EQ(tools, st["topics"]["kwsim/ToolState"]["messages"].get<uint64_t>());
+  EXPECT_EQ(scenes, st["topics"]["kwsim/Scene"]["messages"].get<uint64_t>() + files.size() - 1)
+      << "the Scene re-written at the start of every file after the first";
 }
 
 }  // namespace

@@ -9,10 +9,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "client/core/session_mirror.h"
 #include "client/mcap/mcap.h"
+#include "client/replay/player.h"
+#include "common/dds/endpoint.h"
 #include "tests/server/app/server_fixture.h"
 #include "tests/support/subprocess.h"
 
@@ -71,12 +74,15 @@ class ReplayE2E : public test::ServerFixture {
  protected:
   // Records the default procedure (virtual clock: the whole of it in a few
   // seconds of wall time) and what a live client saw of it.
-  void RecordSession() {
+  // realtime: a short real-time run instead (a steady 250 Hz ToolState
+  // stream; only the first transitions).
+  void RecordSession(bool realtime = false) {
     mcap_ = (dir_ / "session.mcap").string();
     auto rec = std::make_unique<Subprocess>(std::vector<std::string>{
         test::BinPath("kwsim-record"), "-o", mcap_, "--until-server-finished", "--status-interval", "0"});
     ASSERT_TRUE(rec->WaitForLine("kwsim-record: recording", 20s)) << rec->output();
-    auto server = Server({"--clock", "virtual", "--linger", "4"});
+    auto server = realtime ? Server({"--clock", "realtime", "--duration", "5", "--linger", "1"})
+                           : Server({"--clock", "virtual", "--linger", "4"});
     live_ = Watch(server.get(), [](const client::SessionMirror& m, Subprocess&) {
       return m.status() && m.status()->phase == kwsim_SERVO_FINISHED && m.last_hash_check().done;
     }, 120s);
@@ -85,7 +91,11 @@ class ReplayE2E : public test::ServerFixture {
     std::printf("[replay] live: %zu transitions, volume hash %016llx (server's %016llx, verified %d)\n",
                 live_.numbers.size(), static_cast<unsigned long long>(live_.volume_hash),
                 static_cast<unsigned long long>(live_.status_hash), live_.hash_matched);
-    ASSERT_EQ(live_.numbers, (std::vector<int>{1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}));
+    if (realtime) {
+      ASSERT_GE(live_.numbers.size(), 1u);
+    } else {
+      ASSERT_EQ(live_.numbers, (std::vector<int>{1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}));
+    }
     ASSERT_TRUE(live_.hash_matched);
     ASSERT_EQ(live_.volume_hash, live_.status_hash);
     ASSERT_FALSE(live_.replay_flag);
@@ -160,6 +170,54 @@ TEST_F(ReplayE2E, StartedNearTheEndALateJoinerGetsTheWholeStateAtOnce) {
   EXPECT_TRUE(s.hash_matched);
   // The history came in the fast-forward, not at its recorded spacing.
   EXPECT_LT(s.last_transition_s - s.first_transition_s, 0.5);
+}
+
+TEST_F(ReplayE2E, PauseHoldsTheStreamSeekJumpsAndLoopPlaysTheSessionAgain) {
+  ASSERT_NO_FATAL_FAILURE(RecordSession(/*realtime=*/true));
+  dds::Participant rp({dds::DomainFromEnv(0), "", "replay-in-process"});
+  replay::PlayerOptions o;
+  o.loop = true;
+  replay::Player player(rp, mcap_, o);
+  dds::Participant wp({dds::DomainFromEnv(0), "", "replay-watcher"});
+  dds::QosOverrides deep;
+  deep.history_depth = 1000;  // every ToolState between two drains, not only the newest
+  dds::Reader<kwsim_ToolState> tool_r(wp, dds::QosProfile::kStateStream, dds::TopicTraits<kwsim_ToolState>::kName, deep);
+  dds::Reader<kwsim_FsmTransition> fsm_r(wp);
+  std::thread runner([&] { player.Run(); });
+  size_t tools = 0, transitions = 0;
+  auto drain = [&] {
+    tool_r.TakeEach([&](const kwsim_ToolState&, const dds::SampleInfo&) { ++tools; });
+    fsm_r.TakeEach([&](const kwsim_FsmTransition&, const dds::SampleInfo&) { ++transitions; });
+  };
+  ASSERT_TRUE(dds::PollUntil([&] { drain(); return tools > 200; }, 10s));  // 0.8 s into the 250 Hz stream
+  player.Pause();
+  std::this_thread::sleep_for(100ms);  // what was in flight
+  drain();
+  const size_t at_pause = tools;
+  const double pos_pause = player.position_s();
+  std::this_thread::sleep_for(600ms);
+  drain();
+  const size_t during_pause = tools - at_pause;
+  const double pos_after = player.position_s();
+  player.Resume();
+  const bool resumed = dds::PollUntil([&] { drain(); return tools > at_pause + 10; }, 3s);
+  // Seek to near the end: the position jumps there at once.
+  player.Seek(player.duration_s() - 0.2);
+  const bool jumped = dds::PollUntil([&] { return player.position_s() >= player.duration_s() - 0.3; }, 1s);
+  // Loop: the writers start over and a reader gets the history again.
+  const bool looped = dds::PollUntil([&] { drain(); return player.counts().loops >= 1 && transitions >= 2 * live_.numbers.size(); }, 20s);
+  player.Stop();
+  runner.join();
+  std::printf("[replay] paused at %.3f s: %zu ToolStates in 0.6 s of pause (position %.3f -> %.3f); resumed %d; seek "
+              "to the end %d; after %llu loop(s) %zu transitions (%zu live)\n",
+              pos_pause, during_pause, pos_pause, pos_after, resumed, jumped,
+              static_cast<unsigned long long>(player.counts().loops), transitions, live_.numbers.size());
+  EXPECT_EQ(during_pause, 0u);
+  EXPECT_EQ(pos_after, pos_pause);
+  EXPECT_TRUE(resumed);
+  EXPECT_TRUE(jumped);
+  EXPECT_TRUE(looped);
+  EXPECT_GE(transitions, 2 * live_.numbers.size());
 }
 
 }  // namespace
