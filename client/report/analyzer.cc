@@ -10,7 +10,10 @@
 namespace kwsim::report {
 namespace {
 
-constexpr size_t kRecentTools = 256;      // ToolStates kept to find "the first sample at or after" a transition
+// ToolStates kept (current attempt only, 56 B each) so that a transition
+// recorded after later ToolStates (the virtual clock outruns the
+// publishers: up to ~5000 samples seen) still finds the samples after it.
+constexpr size_t kRecentTools = 16384;
 constexpr size_t kMaxPending = 4096;      // transitions / edits held until the first Scene or ServerStatus
 constexpr size_t kMaxRiskNames = 1024;    // distinct risk structure names tracked per attempt
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -149,8 +152,10 @@ void SessionAnalyzer::SetCurrent(uint64_t session_id, uint32_t attempt_id) {
   const bool newer = !has_current_ || session_id != current_session_ || attempt_id > current_attempt_;
   if (!newer) return;  // an older attempt's late sample (ServerStatus is 1 Hz) does not reopen it
   if (has_current_) {
-    if (auto it = index_.find({current_session_, current_attempt_}); it != index_.end())
+    if (auto it = index_.find({current_session_, current_attempt_}); it != index_.end()) {
       reports_[it->second].metrics.complete = true;
+      states_[it->second].recent = {};  // a finished attempt needs no look-back
+    }
   }
   const bool first = !has_current_;
   has_current_ = true;
@@ -378,7 +383,14 @@ void SessionAnalyzer::Add(const kwsim_FsmTransition& tr) {
       st.have_first1 = true;
       st.first1_tip_W = tip;
       st.first1_s = tr.sim_time_s;
-      st.axis1_known = axis_at(st.first1_s, &st.axis1);
+      // The transition carries the axis at its tick (older recordings: 0,
+      // then the first ToolState at or after it).
+      if (std::abs(V(tr.wire_axis).norm() - 1.0) < 1e-6) {
+        st.axis1 = V(tr.wire_axis);
+        st.axis1_known = true;
+      } else {
+        st.axis1_known = axis_at(st.first1_s, &st.axis1);
+      }
       st.axis1_pending = !st.axis1_known;
     }
     if (!st.chosen) {
@@ -391,7 +403,12 @@ void SessionAnalyzer::Add(const kwsim_FsmTransition& tr) {
       st.chosen_tip_W = st.candidate_tip_W;
       st.t2_s = tr.sim_time_s;
       st.tip2_W = tip;
-      st.axis2_known = axis_at(st.t2_s, &st.axis2);
+      if (std::abs(V(tr.wire_axis).norm() - 1.0) < 1e-6) {
+        st.axis2 = V(tr.wire_axis);
+        st.axis2_known = true;
+      } else {
+        st.axis2_known = axis_at(st.t2_s, &st.axis2);
+      }
       st.axis2_pending = !st.axis2_known;
     }
   } else if (n == 5 || n == 11 || n == 12) {

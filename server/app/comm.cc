@@ -453,6 +453,7 @@ struct CommBridge::Impl {
         t.to_state = ToIdl(e.event.fsm.to);
         t.cause = e.event.fsm.cause == physics::Cause::kGuiCommand ? kwsim_CAUSE_COMMAND : kwsim_CAUSE_CONDITION;
         t.wire_tip_m = ToIdl(e.p_W_tip_m);
+        t.wire_axis = ToIdl(e.wire_axis_W);
         t.depth_m = e.depth_m;
         t.incidence_angle_rad = e.incidence_rad;
         fsm_w.Write(t);

@@ -298,6 +298,7 @@ void ServoLoop::Tick(double now_s) {
     e.seq = ++event_seq_;
     e.depth_m = out_.depth_m;
     e.p_W_tip_m = out_.p_W_tip_m;
+    e.wire_axis_W = out_.wire_axis_W;
     e.incidence_rad = out_.incidence_rad;
     events_.TryPush(e);
     events_main_.TryPush(e);

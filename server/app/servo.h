@@ -89,6 +89,7 @@ struct EventMessage {
   uint64_t seq = 0;
   double depth_m = 0.0;
   Vec3 p_W_tip_m = Vec3::Zero();
+  Vec3 wire_axis_W = Vec3::UnitZ();  // at the transition (the drilled axis at #2)
   double incidence_rad = 0.0;
 };
 

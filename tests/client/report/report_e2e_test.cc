@@ -59,6 +59,7 @@ struct Recording {
   std::vector<ToolSample> tools;
   std::vector<int> numbers;
   std::vector<double> transition_s;
+  std::vector<Vec3> transition_axis_W;  // FsmTransition.wire_axis
   std::vector<size_t> logged_after;  // ToolStates at/after the transition's sim time logged before it
 };
 Recording ReadRecording(const std::string& path) {
@@ -81,6 +82,7 @@ Recording ReadRecording(const std::string& path) {
       EXPECT_EQ(d.Decode(m.data), "") << path << ": FsmTransition message " << m.sequence;
       out.numbers.push_back(static_cast<int>(d.get().number));
       out.transition_s.push_back(d.get().sim_time_s);
+      out.transition_axis_W.push_back(Vec3(d.get().wire_axis.x, d.get().wire_axis.y, d.get().wire_axis.z));
       size_t after = 0;
       for (const auto& t : out.tools) after += t.sim_time_s >= d.get().sim_time_s ? 1 : 0;
       out.logged_after.push_back(after);
@@ -308,12 +310,16 @@ TEST_F(ReportE2E, AnEntryTwoMillimetresOffAndTenDegreesOffAxisIsReportedSo) {
   // session (aimed at the plan) measures 0.053 mm of touch detection and lag.
   EXPECT_NEAR(entry_m, expected_entry_m, 0.1e-3);
   EXPECT_NEAR(angle_rad, kTilt_rad, 0.25 * kDeg);
-  // The report reads samples in log-time order and looks for "the first
-  // ToolState at or after #2" among the 256 latest it has seen: a #2 logged
-  // later than that (the recorder's readers drain separately; at the virtual
-  // clock's ~100x real time this happens) takes a later sample's axis.
-  EXPECT_NEAR(angle_rad, recorded_angle_rad, 1e-9)
-      << "the #2 was logged after " << rec.logged_after[1] << " ToolStates of its time or later (the report keeps 256)";
+  // The report takes the axis the #2 carries (FsmTransition.wire_axis, the
+  // tick's), not a ToolState near it: a #2 is often logged after thousands
+  // of later ToolStates under the virtual clock (the recorder drains its
+  // readers separately), and a look-back could miss it.
+  const Vec3 axis2_W = rec.transition_axis_W[1];
+  const double transition_angle_rad = std::atan2(axis2_W.cross(dir_W).norm(), axis2_W.dot(dir_W));
+  std::printf("[report-e2e] off-plan: the #2's own axis is %.4f deg off the plan\n", transition_angle_rad / kDeg);
+  EXPECT_NEAR(axis2_W.norm(), 1.0, 1e-9);
+  EXPECT_NEAR(angle_rad, transition_angle_rad, 1e-9);
+  EXPECT_NEAR(transition_angle_rad, recorded_angle_rad, 0.05 * kDeg) << "the ToolState after the #2 agrees";
 }
 
 }  // namespace

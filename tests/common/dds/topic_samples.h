@@ -76,11 +76,11 @@ inline void Fill(kwsim_FsmTransition* s, uint32_t k, SampleStorage*) {
   s->seq = k; s->attempt_id = k + 2; s->stamp_ns = 7ull * k; s->sim_time_s = k * 0.5;
   s->number = kwsim_TRANSITION_12_INCIDENCE_EXCEEDED;
   s->from_state = kwsim_DRILL_POINT_LOCKED; s->to_state = kwsim_DRILL_FREE; s->cause = kwsim_CAUSE_CONDITION;
-  s->wire_tip_m = Vec(k, 1); s->depth_m = 0.001 * k; s->incidence_angle_rad = 0.9;
+  s->wire_tip_m = Vec(k, 1); s->wire_axis = {0.0, 0.6, 0.8}; s->depth_m = 0.001 * k; s->incidence_angle_rad = 0.9;
 }
 inline std::string Describe(const kwsim_FsmTransition& s) {
   return Text()("seq", s.seq)("attempt", s.attempt_id)("stamp", s.stamp_ns)("t", s.sim_time_s)("n", s.number)("from", s.from_state)("to", s.to_state)
-      ("cause", s.cause)("tip", s.wire_tip_m)("depth", s.depth_m)("inc", s.incidence_angle_rad).str();
+      ("cause", s.cause)("tip", s.wire_tip_m)("axis", s.wire_axis)("depth", s.depth_m)("inc", s.incidence_angle_rad).str();
 }
 
 inline void Fill(kwsim_Scene* s, uint32_t k, SampleStorage* st) {
