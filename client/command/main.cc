@@ -116,7 +116,7 @@ int main(int argc, char** argv) {
     // X-ray: the Command is volatile, so wait for the X-ray clients' readers too.
     dds::Reader<kwsim_XrayImage> images(p);
     const auto matched_end = Clock::now() + timeout;
-    while (!cc.ServerMatched() || cc.MatchedCommandReaders() < 1 + xray_clients || images.MatchedWriters() < xray_clients) {
+    while (!cc.ServerMatched() || cc.ActingCommandReaders() < 1 + xray_clients || images.MatchedWriters() < xray_clients) {
       if (Clock::now() > matched_end) {
         std::fprintf(stderr, "kwsim-command: %d X-ray client(s) not found within %.1f s\n", xray_clients, timeout_s);
         return 3;

@@ -64,7 +64,9 @@ bool CommandClient::ServerMatched() const {
   return CountIn(endpoints_->reply_r.MatchedWriterParticipants(), endpoints_->command_w.MatchedReaderParticipants()) > 0;
 }
 
-int CommandClient::MatchedCommandReaders() const {
+int CommandClient::MatchedCommandReaders() const { return endpoints_->command_w.MatchedReaders(); }
+
+int CommandClient::ActingCommandReaders() const {
   const auto readers = endpoints_->command_w.MatchedReaderParticipants();
   auto& dir = endpoints_->directory;
   std::vector<dds::ParticipantKey> acting = dir.Publishing(dds::TopicTraits<kwsim_CommandReply>::kName);

@@ -44,11 +44,14 @@ class CommandClient {
   // True once a server's Command reader and CommandReply writer are matched.
   bool ServerMatched() const;
   bool WaitForServer(std::chrono::milliseconds timeout) const;
-  // Command readers matched in the participants that act on commands (those
-  // publishing CommandReply: the server; or XrayImage: X-ray clients), not a
-  // recorder's: a command is volatile, so a client that must act on it
-  // waits for its reader.
+  // Command readers matched, every one (the server's, X-ray clients', a
+  // recorder's, a test's).
   int MatchedCommandReaders() const;
+  // Those of them in participants that act on commands (that publish
+  // CommandReply: the server; or XrayImage: X-ray clients), not a
+  // recorder's: a command is volatile, so a client that needs an X-ray
+  // client to act waits for its reader.
+  int ActingCommandReaders() const;
 
   // Sends `command` (client_id and command_id are filled here) and waits for
   // its reply. Waits for the match first, within the same timeout.

@@ -47,10 +47,12 @@ TEST_F(CommandClientE2E, ARecordersCommandReaderIsNotTakenForTheServer) {
   ASSERT_TRUE(rec_commands.WaitForWriters(1, 10s)) << "the recorder-like reader matched our Command writer";
   std::this_thread::sleep_for(300ms);
   EXPECT_FALSE(c.ServerMatched());
-  EXPECT_EQ(c.MatchedCommandReaders(), 0);
+  EXPECT_EQ(c.MatchedCommandReaders(), 1) << "the recorder's reader is matched";
+  EXPECT_EQ(c.ActingCommandReaders(), 0) << "but it does not act on commands";
   auto server = Server({"--clock", "realtime", "--duration", "20"});
   ASSERT_TRUE(c.WaitForServer(20s));
-  EXPECT_TRUE(dds::PollUntil([&] { return c.MatchedCommandReaders() == 1; }, 5s)) << c.MatchedCommandReaders();
+  EXPECT_TRUE(dds::PollUntil([&] { return c.ActingCommandReaders() == 1; }, 5s)) << c.ActingCommandReaders();
+  EXPECT_EQ(c.MatchedCommandReaders(), 2);
   const auto reply = c.Send(CommandClient::SelectWire(1), 2s);
   EXPECT_TRUE(reply.reply.has_value()) << reply.error;
 }
