@@ -124,6 +124,7 @@ void Recorder::OpenFile() {
                                      {{"dds_qos", dds::ToString(t->profile)}, {"dds_type", t->type_name}});
   }
   file_opened_ = last_flush_ = std::chrono::steady_clock::now();
+  file_first_sample_.reset();
   metadata_written_for_.clear();
   if (files_.size() > 1) {
     // A rotated file starts with the latched state it needs to stand alone.
@@ -167,7 +168,10 @@ void Recorder::Poll(std::chrono::milliseconds wait) {
     last_flush_ = now;
   }
   const bool too_big = options_.split_bytes > 0 && writer_->bytes_written() >= options_.split_bytes;
-  const bool too_old = options_.split_s > 0.0 && now - file_opened_ >= std::chrono::duration<double>(options_.split_s);
+  // Age from the file's first new sample: no run of empty files (or of
+  // files with only the latched state) while nothing publishes.
+  const bool too_old = options_.split_s > 0.0 && file_first_sample_ &&
+                       now - *file_first_sample_ >= std::chrono::duration<double>(options_.split_s);
   if (too_big || too_old) {
     CloseFile(false);
     OpenFile();
@@ -178,6 +182,7 @@ void Recorder::OnSample(Topic& t, std::span<const uint8_t> bytes, int64_t source
   const uint64_t log_ns = RealtimeNs();
   const uint64_t publish_ns = source_ns > 0 ? static_cast<uint64_t>(source_ns) : log_ns;
   writer_->Write(t.channel, ++t.sequence, log_ns, publish_ns, bytes);
+  if (!file_first_sample_) file_first_sample_ = std::chrono::steady_clock::now();
   ++t.counts.messages;
   t.counts.bytes += bytes.size();
   if (first_log_ns_ == 0) first_log_ns_ = log_ns;

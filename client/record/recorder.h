@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -97,6 +98,7 @@ class Recorder {
   uint64_t bytes_closed_files_ = 0;
   std::chrono::steady_clock::time_point file_opened_, last_flush_;
   uint64_t flushes_ = 0;
+  std::optional<std::chrono::steady_clock::time_point> file_first_sample_;  // this file's first new sample
   uint64_t first_log_ns_ = 0, last_log_ns_ = 0;
 
   // The session as the samples tell it (for the metadata).
