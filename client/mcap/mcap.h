@@ -15,6 +15,7 @@
 // by amortised buffer growth (chunk, compression and index buffers are reused).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -93,6 +94,19 @@ struct Statistics {
   uint64_t message_start_time_ns = 0;
   uint64_t message_end_time_ns = 0;
   std::map<uint16_t, uint64_t> channel_message_counts;
+
+  // One more message on a channel at a log time: the count, the channel's
+  // count and the time span (the writer as it writes, the reader as it scans).
+  void Count(uint16_t channel_id, uint64_t log_time_ns) {
+    if (message_count == 0) {
+      message_start_time_ns = message_end_time_ns = log_time_ns;
+    } else {
+      message_start_time_ns = std::min(message_start_time_ns, log_time_ns);
+      message_end_time_ns = std::max(message_end_time_ns, log_time_ns);
+    }
+    ++message_count;
+    ++channel_message_counts[channel_id];
+  }
 };
 
 // Where a chunk lies and what it holds (a ChunkIndex record).

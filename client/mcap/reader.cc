@@ -324,6 +324,15 @@ struct Reader::Impl {
     return out;
   }
 
+  // Reading merges chunks by their declared time ranges: a message outside its chunk's
+  // range would come out of log-time order, so the chunk is corrupt.
+  static void CheckInChunkRange(const ChunkInfo& ci, uint64_t log_time_ns, const Cursor& c) {
+    if (log_time_ns < ci.message_start_time_ns || log_time_ns > ci.message_end_time_ns) {
+      c.Fail("log_time", std::to_string(log_time_ns) + " is outside the chunk's message time range [" +
+                             std::to_string(ci.message_start_time_ns) + ", " + std::to_string(ci.message_end_time_ns) + "]");
+    }
+  }
+
   // Calls `fn(record_offset_in_chunk, op, cursor)` for every record in decoded chunk records.
   template <typename Fn>
   void ForEachInChunk(const ChunkInfo& ci, std::span<const uint8_t> records, Fn&& fn) const {
@@ -430,18 +439,6 @@ struct Reader::Impl {
     good_end = size;
   }
 
-  void CountMessage(uint16_t channel_id, uint64_t log_time_ns) {
-    if (stats.message_count == 0) {
-      stats.message_start_time_ns = log_time_ns;
-      stats.message_end_time_ns = log_time_ns;
-    } else {
-      stats.message_start_time_ns = std::min(stats.message_start_time_ns, log_time_ns);
-      stats.message_end_time_ns = std::max(stats.message_end_time_ns, log_time_ns);
-    }
-    ++stats.message_count;
-    ++stats.channel_message_counts[channel_id];
-  }
-
   // Linear scan of the data section from `from`; stops at DataEnd, a Footer, or the first
   // record that is incomplete or bad (which ends the good data).
   void Scan(uint64_t from, bool footer_valid) {
@@ -479,7 +476,7 @@ struct Reader::Impl {
             const uint64_t t = c.U64("log_time");
             c.U64("publish_time");
             loose_messages.push_back(at);
-            CountMessage(ch, t);
+            stats.Count(ch, t);
             break;
           }
           case Op::kChunk: ScanChunk(at, c, buf); break;
@@ -526,12 +523,14 @@ struct Reader::Impl {
         r.Need("channel_id", kMessageFixed);
         const uint16_t ch = r.U16("channel_id");
         r.U32("sequence");
-        msgs.emplace_back(ch, r.U64("log_time"));
+        const uint64_t t = r.U64("log_time");
+        CheckInChunkRange(ci, t, r);
+        msgs.emplace_back(ch, t);
       }
     });
     for (auto& s : new_schemas) AddSchema(std::move(s));
     for (auto& ch : new_channels) AddChannel(std::move(ch));
-    for (const auto& [ch, t] : msgs) CountMessage(ch, t);
+    for (const auto& [ch, t] : msgs) stats.Count(ch, t);
     chunks.push_back(std::move(ci));
   }
 };
@@ -675,6 +674,7 @@ void Reader::ReadMessages(uint64_t start_ns, uint64_t end_ns,
         c.Need("channel_id", kMessageFixed);
         const uint8_t* content = records.data() + pos + kRecordPrefix;
         const uint64_t t = GetU64(content + 6);
+        r.CheckInChunkRange(ci, t, c);
         if (t >= start_ns && t < end_ns) refs.push_back({t, u.file_offset, pos, content, c.remaining()});
       });
     }

@@ -310,16 +310,7 @@ void Writer::Write(uint16_t channel_id, uint32_t sequence, uint64_t log_time_ns,
 
   w.chunk_start_ns = std::min(w.chunk_start_ns, log_time_ns);
   w.chunk_end_ns = std::max(w.chunk_end_ns, log_time_ns);
-  Statistics& s = w.stats;
-  if (s.message_count == 0) {
-    s.message_start_time_ns = log_time_ns;
-    s.message_end_time_ns = log_time_ns;
-  } else {
-    s.message_start_time_ns = std::min(s.message_start_time_ns, log_time_ns);
-    s.message_end_time_ns = std::max(s.message_end_time_ns, log_time_ns);
-  }
-  ++s.message_count;
-  ++s.channel_message_counts[channel_id];
+  w.stats.Count(channel_id, log_time_ns);
 
   if (w.chunk.size() >= w.options.chunk_size_bytes) w.CloseChunk();
 }
@@ -347,14 +338,23 @@ void Writer::Flush() {
 void Writer::Close() {
   Impl& w = *impl_;
   if (w.closed) return;
-  w.CloseChunk();
-  // Schemas and channels that no message used still belong in the data section.
+  // Schemas and channels that no message used still belong in the data
+  // section: in the last chunk, compressed (an omgidl schema holds the whole
+  // IDL text; a dozen uncompressed copies would outweigh a short file).
+  const bool unused = std::find(w.schema_in_data.begin(), w.schema_in_data.end(), false) != w.schema_in_data.end() ||
+                      std::find(w.channel_in_data.begin(), w.channel_in_data.end(), false) != w.channel_in_data.end();
+  // A chunk without messages has zero start and end times (the spec's rule
+  // for a chunk index without message indexes).
+  if (unused && !w.chunk_open) w.StartChunk(0);
   for (size_t i = 0; i < w.schemas.size(); ++i) {
-    if (!w.schema_in_data[i]) PutSchema(w.out, w.schemas[i]);
+    if (!w.schema_in_data[i]) PutSchema(w.chunk, w.schemas[i]);
+    w.schema_in_data[i] = true;
   }
   for (size_t i = 0; i < w.channels.size(); ++i) {
-    if (!w.channel_in_data[i]) PutChannel(w.out, w.channels[i]);
+    if (!w.channel_in_data[i]) PutChannel(w.chunk, w.channels[i]);
+    w.channel_in_data[i] = true;
   }
+  w.CloseChunk();
   w.WriteOut(true);
 
   const size_t d = BeginRecord(w.out, static_cast<uint8_t>(Op::kDataEnd));

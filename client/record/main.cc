@@ -27,7 +27,7 @@ nlohmann::json Summary(const kwsim::record::Recorder& r, double elapsed_s) {
                        {"lost", c.lost},         {"rejected", c.rejected},   {"restarts", c.restarts},
                        {"decode_errors", c.decode_errors}};
   return {{"elapsed_s", elapsed_s},          {"messages", r.total_messages()}, {"missed", r.total_missed()},
-          {"bytes_written", r.bytes_written()}, {"files", r.files()},          {"topics", topics}};
+          {"bytes_written", r.bytes_written()}, {"files", r.files()}, {"files_latched_bytes", r.files_latched_bytes()},          {"topics", topics}};
 }
 
 }  // namespace
@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
   bool until_finished = false;
   int nice = 0;
   app.add_option("-o,--output", o.output, "MCAP file to write (with --split-*: <stem>-0001.mcap, ...)")->required();
-  app.add_option("--split-size-mb", split_mb, "start a new file when this one reaches this size (0: never)")
+  app.add_option("--split-size-mb", split_mb, "start a new file when this one holds this much beyond the latched state re-written at its start (0: never)")
       ->check(CLI::Range(0.0, 1e6));
   app.add_option("--split-duration-s", o.split_s, "start a new file after this long (0: never)")->check(CLI::Range(0.0, 1e7));
   app.add_option("--flush-interval-s", o.flush_interval_s,

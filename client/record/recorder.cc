@@ -142,12 +142,12 @@ void Recorder::OpenFile() {
     WriteSessionMetadata();
     writer_->Flush();
   }
+  files_latched_bytes_.push_back(writer_->bytes_written());
 }
 
-void Recorder::CloseFile(bool last) {
+void Recorder::CloseFile() {
   if (!writer_) return;
-  writer_->AddMetadata("kwsim.recorder", RecorderMetadata(true));
-  (void)last;
+  writer_->AddMetadata("kwsim.recorder", RecorderMetadata());
   writer_->Close();
   bytes_closed_files_ += writer_->bytes_written();
   writer_.reset();
@@ -167,13 +167,17 @@ void Recorder::Poll(std::chrono::milliseconds wait) {
     ++flushes_;
     last_flush_ = now;
   }
-  const bool too_big = options_.split_bytes > 0 && writer_->bytes_written() >= options_.split_bytes;
+  // Size counts what the file holds beyond the latched state re-written at
+  // its start: a volume bigger than the limit gives one file per limit of
+  // new data, not a new file at every poll.
+  const bool too_big = options_.split_bytes > 0 && file_first_sample_ &&
+                       writer_->bytes_written() - files_latched_bytes_.back() >= options_.split_bytes;
   // Age from the file's first new sample: no run of empty files (or of
   // files with only the latched state) while nothing publishes.
   const bool too_old = options_.split_s > 0.0 && file_first_sample_ &&
                        now - *file_first_sample_ >= std::chrono::duration<double>(options_.split_s);
   if (too_big || too_old) {
-    CloseFile(false);
+    CloseFile();
     OpenFile();
   }
 }
@@ -302,7 +306,7 @@ void Recorder::WriteSessionMetadata() {
   writer_->AddMetadata("kwsim.session", m);
 }
 
-std::map<std::string, std::string> Recorder::RecorderMetadata(bool closed) const {
+std::map<std::string, std::string> Recorder::RecorderMetadata() const {
   std::map<std::string, std::string> m;
   uint64_t messages = 0, missed = 0;
   for (const auto& t : topics_) {
@@ -316,7 +320,9 @@ std::map<std::string, std::string> Recorder::RecorderMetadata(bool closed) const
   m["missed_total"] = std::to_string(missed);
   m["file_index"] = std::to_string(files_.size());
   m["flush_interval_s"] = std::to_string(options_.flush_interval_s);
-  m["closed_cleanly"] = closed ? "true" : "false";
+  // Written only as a file is closed: a file without it was cut off (the
+  // recorder killed), which the reader's truncation scan also tells.
+  m["closed_cleanly"] = "true";
   m["software_version"] = std::string("kwsim ") + KWSIM_VERSION;
   return m;
 }
@@ -327,7 +333,7 @@ void Recorder::Close() {
     t->reader->TakeEach([&](std::span<const uint8_t> bytes, const dds::RawSampleInfo& info) {
       OnSample(*t, bytes, info.source_timestamp_ns);
     });
-  CloseFile(true);
+  CloseFile();
 }
 
 std::vector<TopicCounts> Recorder::counts() const {

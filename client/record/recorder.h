@@ -70,6 +70,9 @@ class Recorder {
   uint64_t total_messages() const;
   uint64_t total_missed() const;  // missed + lost over all topics
   const std::vector<std::string>& files() const { return files_; }
+  // Per file, the bytes of the latched state re-written at its start (0 for
+  // the first file): what --split-size-mb does not count.
+  const std::vector<uint64_t>& files_latched_bytes() const { return files_latched_bytes_; }
   uint64_t bytes_written() const;  // all files
   // The server's phase as last seen (ServerStatus.phase; -1: none yet).
   int server_phase() const { return server_phase_; }
@@ -83,11 +86,11 @@ class Recorder {
     std::vector<uint8_t> bytes;
   };
   void OpenFile();
-  void CloseFile(bool last);
+  void CloseFile();
   void OnSample(Topic& t, std::span<const uint8_t> bytes, int64_t source_ns);
   void Track(Topic& t, std::span<const uint8_t> bytes, uint64_t log_ns, uint64_t publish_ns);
   void WriteSessionMetadata();
-  std::map<std::string, std::string> RecorderMetadata(bool closed) const;
+  std::map<std::string, std::string> RecorderMetadata() const;
   std::string FilePath(int index) const;
 
   RecorderOptions options_;
@@ -99,6 +102,7 @@ class Recorder {
   std::chrono::steady_clock::time_point file_opened_, last_flush_;
   uint64_t flushes_ = 0;
   std::optional<std::chrono::steady_clock::time_point> file_first_sample_;  // this file's first new sample
+  std::vector<uint64_t> files_latched_bytes_;
   uint64_t first_log_ns_ = 0, last_log_ns_ = 0;
 
   // The session as the samples tell it (for the metadata).

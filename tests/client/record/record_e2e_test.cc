@@ -9,6 +9,7 @@
 #include <time.h>
 
 #include <chrono>
+#include <filesystem>
 #include <fstream>
 #include <cstdio>
 #include <string>
@@ -280,6 +281,67 @@ TEST_F(RecordE2E, RotatedFilesEachStandAloneAndTogetherHoldEverySample) {
   EXPECT_EQ(tools, st["topics"]["kwsim/ToolState"]["messages"].get<uint64_t>());
   EXPECT_EQ(scenes, st["topics"]["kwsim/Scene"]["messages"].get<uint64_t>() + files.size() - 1)
       << "the Scene re-written at the start of every file after the first";
+}
+
+TEST_F(RecordE2E, RotationBySizeClosesEachFileJustPastTheLimit) {
+  const std::string base = (dir_ / "sized.mcap").string();
+  const std::string stats = (dir_ / "sized-stats.json").string();
+  auto rec = std::make_unique<Subprocess>(std::vector<std::string>{
+      test::BinPath("kwsim-record"), "-o", base, "--split-size-mb", "0.1", "--until-server-finished",
+      "--status-interval", "0", "--stats-json", stats});
+  ASSERT_TRUE(rec->WaitForLine("kwsim-record: recording", 20s)) << rec->output();
+  auto server = Server({"--clock", "realtime", "--duration", "5", "--linger", "1"});
+  ASSERT_EQ(server->Wait(60s), 0) << server->output();
+  ASSERT_EQ(rec->Wait(30s), 0) << rec->output();
+  std::ifstream sin(stats);
+  const json st = json::parse(sin);
+  const auto files = st["files"].get<std::vector<std::string>>();
+  ASSERT_GE(files.size(), 2u);
+  // A file is closed at the first poll that finds it holding 0.1 MiB of data
+  // beyond the latched state re-written at its start (the volume alone is
+  // ~0.1-0.9 MB as it compresses: counting it would start a new file at
+  // every poll). Its data section then ends at most what arrived since the
+  // last poll past the limit; the summary (one schema per type with the IDL
+  // text, the indexes) comes after. The first file takes the volume's
+  // initial burst within one poll, so only its lower bound is checked.
+  const auto latched = st["files_latched_bytes"].get<std::vector<uint64_t>>();
+  ASSERT_EQ(latched.size(), files.size());
+  EXPECT_LT(latched[0], 100u) << "the first file has no re-written state, only the header";
+  constexpr uint64_t kLimit = 1024 * 1024 / 10, kSlack = 128 * 1024;
+  uint64_t tools = 0;
+  for (size_t i = 0; i < files.size(); ++i) {
+    const uint64_t size = std::filesystem::file_size(files[i]);
+    // The Footer (opcode, length, summary_start, summary_offset_start, crc)
+    // and the magic close the file: summary_start is where the data ends.
+    std::ifstream f(files[i], std::ios::binary);
+    f.seekg(static_cast<std::streamoff>(size - 8 - 29 + 9));
+    uint8_t b[8] = {};
+    f.read(reinterpret_cast<char*>(b), 8);
+    uint64_t summary_start = 0;
+    for (int k = 7; k >= 0; --k) summary_start = summary_start << 8 | b[k];
+    json j;
+    ASSERT_TRUE(test::RunMcapCheck(files[i], &j)) << files[i];
+    std::printf("[record] split by size: %s %llu bytes, data to %llu (%llu latched), %llu ToolStates, %llu "
+                "VolumeChunks\n",
+                files[i].c_str(), static_cast<unsigned long long>(size),
+                static_cast<unsigned long long>(summary_start), static_cast<unsigned long long>(latched[i]),
+                static_cast<unsigned long long>(Count(j, "kwsim/ToolState")),
+                static_cast<unsigned long long>(Count(j, "kwsim/VolumeChunk")));
+    ASSERT_LT(latched[i], summary_start) << files[i];
+    ASSERT_LT(summary_start, size) << files[i];
+    const uint64_t fresh = summary_start - latched[i];
+    if (i + 1 < files.size()) {
+      EXPECT_GE(fresh, kLimit) << files[i] << " closed before it reached the limit";
+    }
+    if (i > 0) {
+      EXPECT_LE(fresh, kLimit + kSlack) << files[i];
+      EXPECT_GT(latched[i], 20u * 1024) << files[i] << ": the volume re-written at its start";
+      EXPECT_GT(Count(j, "kwsim/ToolState"), 0u) << files[i] << ": each file holds new samples";
+    }
+    EXPECT_GE(Count(j, "kwsim/Scene"), 1u) << files[i];
+    tools += Count(j, "kwsim/ToolState");
+  }
+  EXPECT_EQ(tools, st["topics"]["kwsim/ToolState"]["messages"].get<uint64_t>());
 }
 
 }  // namespace

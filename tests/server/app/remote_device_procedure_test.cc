@@ -567,12 +567,22 @@ TEST_F(RemoteProcedure, ScriptedRemoteDeviceDrivesAllTwelveTransitions) {
   std::printf("[remote] passivity observer: at least %+.5f J, at the end %+.5f J; controller %llu ticks, took out %.5f J\n",
               pas["min_energy_J"].get<double>(), pas["energy_J"].get<double>(),
               static_cast<unsigned long long>(pas["active_ticks"].get<uint64_t>()), pas["dissipated_J"].get<double>());
-  // The bound (5 mJ: 0.25 kg at 0.2 m/s) leaves room for the remote
-  // samples' gaps: the observer integrates each tick over dt while a late
-  // sample held the wrench longer (−0.2 mJ in Release, −3.1 mJ under ASan
-  // with 16 ms gaps).
-  EXPECT_GE(pas["min_energy_J"].get<double>(), -5e-3);
-  EXPECT_GE(pas["energy_J"].get<double>(), -5e-3);
+  // The bound is 5 mJ (0.25 kg at 0.2 m/s) or, where the remote samples
+  // came late, what a gap can hide from the observer: between two samples
+  // the server holds the last reading, so the hand's motion over the gap
+  // arrives as one step; two such steps at the script's top speed (20 mm/s)
+  // against the device's peak force (10 N) go unaccounted before the
+  // controller can answer. Seen: −0.2 mJ in Release with ~2 ms gaps, −3.1 mJ
+  // under ASan with 16 ms gaps, −8.1 mJ on a loaded 2-core CI machine with
+  // 28 ms gaps. With the controller off the fixtures alone stay inside it
+  // (min −0.0 mJ, end +1.5 mJ): the bound is on what the fixtures do to a
+  // position-source hand, not on the controller.
+  constexpr double kScriptTopSpeed_mps = 0.02, kPeakForce_N = 10.0;
+  const double energy_bound_J =
+      std::max(5e-3, 2.0 * kPeakForce_N * kScriptTopSpeed_mps * hand.max_gap_ms() * 1e-3);
+  std::printf("[remote] passivity bound %.5f J (max device gap %.1f ms)\n", energy_bound_J, hand.max_gap_ms());
+  EXPECT_GE(pas["min_energy_J"].get<double>(), -energy_bound_J);
+  EXPECT_GE(pas["energy_J"].get<double>(), -energy_bound_J);
   // It trims what the fixtures and the sampling give away, no more.
   EXPECT_LE(pas["dissipated_J"].get<double>(), 0.02);
   EXPECT_LT(pas["active_ticks"].get<uint64_t>(), summary["ticks"].get<uint64_t>() / 4);
