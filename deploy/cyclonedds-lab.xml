@@ -7,13 +7,18 @@
     KWSIM_DDS_CONFIG=/path/to/cyclonedds-lab.xml kwsim-server ...
   or pass it with each program's - -dds-config option.
 
-  1. Pin the interface. Replace the address below with this machine's address
-     on the lab network (or use name="eth0"). Pinning keeps DDS off Wi-Fi,
-     VPN and docker bridges, which otherwise get picked and lose samples.
+  1. Pin the interface: set KWSIM_DDS_ADDRESS to this machine's address on
+     the lab network (Cyclone expands ${VAR} and ${VAR:-default} in the
+     file, so one copy serves every PC), e.g.
+       KWSIM_DDS_ADDRESS=192.168.10.11 KWSIM_DDS_CONFIG=.../cyclonedds-lab.xml kwsim-gui
+     Unset, it is 192.168.10.10. Or edit the address below, or use
+     name="eth0". Pinning keeps DDS off Wi-Fi, VPN and docker bridges,
+     which otherwise get picked and lose samples.
   2. Choose discovery:
      a) Multicast (default here): nothing else to set, every PC on the same
         subnet finds the others. Needs a switch that forwards multicast
-        (IGMP snooping with a querier, or flooding).
+        (IGMP snooping with a querier, or flooding). tests/lab runs three
+        hosts (network namespaces on a Linux bridge) this way.
      b) Unicast peer list, when multicast is blocked: set AllowMulticast to
         false, ParticipantIndex to auto, and list every lab PC as a Peer.
   3. Keep the DDS domain the same on all PCs (KWSIM_DOMAIN, default 0) and
@@ -26,9 +31,10 @@
     <General>
       <Interfaces>
         <!-- 1. this PC's address on the lab network -->
-        <NetworkInterface address="192.168.10.10"/>
+        <NetworkInterface address="${KWSIM_DDS_ADDRESS:-192.168.10.10}"/>
       </Interfaces>
-      <!-- 2a. multicast discovery and data; 2b: set to false -->
+      <!-- 2a. multicast for participant discovery (SPDP) only, data goes
+           unicast; 2b: set to false -->
       <AllowMulticast>spdp</AllowMulticast>
       <MaxMessageSize>65500B</MaxMessageSize>
     </General>

@@ -26,6 +26,7 @@ PACKAGES=(
   libglfw3-dev libimgui-dev libstb-dev fonts-dejavu-core xvfb xauth x11-utils
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  iproute2 nftables
 )
 
 log() { printf '[kwsim] %s\n' "$*" >&2; }

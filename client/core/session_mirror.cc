@@ -115,6 +115,12 @@ MirrorChanges SessionMirror::Poll(std::chrono::milliseconds timeout) {
       // A restarted server whose Scene is still on its way: hold until it comes.
       r.hold = true;
     }
+    if (r.hold && session_id_ != 0 && s.session_id == session_id_ && scene_ && volume_) {
+      // The same session back (the network was cut for less than the
+      // discovery lease): its Scene is not sent again, so what was held is
+      // this session's.
+      ReleaseHeld(&ch);
+    }
     if (r.hold) return;
     stopped_ = s.stopping;
     session_id_ = s.session_id;
@@ -166,7 +172,6 @@ void SessionMirror::UpdateLiveness(MirrorChanges* ch) {
 }
 
 void SessionMirror::OnScene(const kwsim_Scene& s, MirrorChanges* ch) {
-  auto& r = *readers_;
   if (session_id_ != 0 && s.session_id != session_id_) {
     ResetSession();
     ch->new_session = true;
@@ -227,6 +232,11 @@ void SessionMirror::OnScene(const kwsim_Scene& s, MirrorChanges* ch) {
   }
   scene_ = std::move(info);
   ch->scene = true;
+  ReleaseHeld(ch);
+}
+
+void SessionMirror::ReleaseHeld(MirrorChanges* ch) {
+  auto& r = *readers_;
   // Chunks that came before their Scene: this attempt's now, newer ones later.
   for (auto it = early_chunks_.begin(); it != early_chunks_.end();) {
     if (it->second.attempt_id == scene_->attempt_id) {

@@ -198,6 +198,8 @@ class SessionMirror {
 
   void ResetSession();
   void OnScene(const kwsim_Scene& s, MirrorChanges* ch);
+  // Applies what was held since the server was gone (this attempt's chunks, the transitions).
+  void ReleaseHeld(MirrorChanges* ch);
   void OnChunk(uint32_t brick_id, PendingChunk chunk, MirrorChanges* ch);
   void ApplyChunk(uint32_t brick_id, const PendingChunk& chunk, MirrorChanges* ch);
   void OnTransition(const kwsim_FsmTransition& t, MirrorChanges* ch);
