@@ -6,9 +6,11 @@
 #   deploy/kwsim.sh demo    setup + build + the main job: default scenario, headless
 #   deploy/kwsim.sh test    setup + build + ctest, then the ASan+UBSan build's ctest
 #   deploy/kwsim.sh bench   setup + build + every benchmark, one JSON line per figure
+#   deploy/kwsim.sh fuzz    setup + clang build-fuzz/ + every libFuzzer target for KWSIM_FUZZ_SECONDS
 #
 # Environment: KWSIM_JOBS (parallel build jobs, default nproc), KWSIM_DDS_CONFIG
-# (Cyclone config, default deploy/cyclonedds-loopback.xml), KWSIM_DOMAIN (DDS domain id).
+# (Cyclone config, default deploy/cyclonedds-loopback.xml), KWSIM_DOMAIN (DDS domain id),
+# KWSIM_FUZZ_SECONDS (per fuzz target, default 60), KWSIM_FUZZ_MEMORY_MB (default 512).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -27,6 +29,7 @@ PACKAGES=(
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   iproute2 nftables
+  clang libclang-rt-14-dev llvm
 )
 
 log() { printf '[kwsim] %s\n' "$*" >&2; }
@@ -266,11 +269,74 @@ cmd_bench() {
   return $status
 }
 
+# libFuzzer targets (fuzz/, issue 12): the scenario parser, the volume loaders,
+# command/device-input/hand-pose validation with the CDR decoder, the MCAP
+# reader and the client's brick decoding. A separate clang build in
+# build-fuzz/ (libFuzzer + ASan + UBSan; only the fuzz targets and the
+# libraries they use are built). Each target runs KWSIM_FUZZ_SECONDS from the
+# committed seeds (fuzz/corpus/<target>/, never written to) plus what earlier
+# runs found (build-fuzz/corpus/<target>/). Memory bound: a fuzzer process
+# may use at most KWSIM_FUZZ_MEMORY_MB (512 MB) of resident memory and no
+# single allocation may exceed it (-rss_limit_mb, -malloc_limit_mb); one
+# input may take at most 10 s. A crash, sanitizer report, leak, timeout or
+# out-of-memory leaves the input in out/fuzz/<target>/ and makes the command
+# fail; out/fuzz/<target>.log is the fuzzer's output.
+BUILD_FUZZ="$ROOT/build-fuzz"
+FUZZ_TARGETS=(scenario volume validate mcap chunk)
+
+cmd_fuzz() {
+  cmd_setup
+  command -v clang++ >/dev/null || { log "fuzz: clang++ not found (Debian: clang libclang-rt-14-dev llvm)"; exit 1; }
+  local secs="${KWSIM_FUZZ_SECONDS:-60}" mem="${KWSIM_FUZZ_MEMORY_MB:-512}"
+  local flags="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g"
+  log "configuring build-fuzz/ (clang, libFuzzer + ASan + UBSan)"
+  configure "$BUILD_FUZZ" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
+    -DCMAKE_C_FLAGS="$flags" -DCMAKE_CXX_FLAGS="$flags" \
+    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1" \
+    -DKWSIM_FUZZ=ON -DKWSIM_BUILD_TESTS=OFF -DKWSIM_BUILD_BENCH=OFF
+  log "building the fuzz targets in build-fuzz/ with $JOBS jobs (log: $BUILD_FUZZ/build.log)"
+  if ! cmake --build "$BUILD_FUZZ" -j "$JOBS" --target kwsim_fuzzers >"$BUILD_FUZZ/build.log" 2>&1; then
+    grep -E "error" -A5 "$BUILD_FUZZ/build.log" | head -60 >&2 || true
+    tail -20 "$BUILD_FUZZ/build.log" >&2
+    log "fuzz: build failed (full log: $BUILD_FUZZ/build.log)"
+    exit 1
+  fi
+  local out="$ROOT/out/fuzz" status=0 t
+  mkdir -p "$out"
+  for t in "${FUZZ_TARGETS[@]}"; do
+    local work="$BUILD_FUZZ/corpus/$t" art="$out/$t" rc=0
+    mkdir -p "$work" "$art"
+    local before
+    before=$(find "$art" -type f | wc -l)
+    log "fuzz: $t for ${secs} s (at most ${mem} MB)"
+    # Leaks count as failures too (LeakSanitizer runs after each input that allocated more than it freed);
+    # a 64 MB quarantine (default 256) keeps ASan's own hold well inside the bound on long runs.
+    ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:symbolize=1:quarantine_size_mb=64" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
+      "$BUILD_FUZZ/bin/kwsim-fuzz-$t" -max_total_time="$secs" -rss_limit_mb="$mem" -malloc_limit_mb="$mem" \
+      -timeout=10 -print_final_stats=1 -artifact_prefix="$art/" "$work" "$ROOT/fuzz/corpus/$t" \
+      >"$out/$t.log" 2>&1 || rc=$?
+    local done_line runs speed
+    done_line=$(grep -E '^#[0-9]+[[:space:]]+DONE' "$out/$t.log" | tail -1 || true)
+    runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$out/$t.log" | tail -1)
+    speed=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$out/$t.log" | tail -1)
+    local found=$(( $(find "$art" -type f | wc -l) - before ))
+    if [ "$rc" -ne 0 ] || [ "$found" -gt 0 ]; then
+      status=1
+      grep -E "ERROR: |SUMMARY: |invariant failed|runtime error|out-of-memory|Test unit written" "$out/$t.log" | head -10 >&2 || true
+      log "fuzz: $t FAILED (exit $rc, $found new input(s) in out/fuzz/$t/, log: out/fuzz/$t.log)"
+    else
+      log "fuzz: $t ok: ${runs:-?} inputs, ${speed:-?} exec/s, $(echo "$done_line" | grep -oE 'cov: [0-9]+ ft: [0-9]+ corp: [0-9]+' || echo 'cov: ?'); no crash, no sanitizer report, within ${mem} MB"
+    fi
+  done
+  return $status
+}
+
 case "${1:-}" in
   setup) cmd_setup ;;
   build) cmd_setup; cmd_build ;;
   demo) shift; cmd_demo "$@" ;;
   test) cmd_test ;;
   bench) cmd_bench ;;
-  *) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+  fuzz) cmd_fuzz ;;
+  *) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac

@@ -298,6 +298,14 @@ struct Reader::Impl {
                                         " bytes that its " + std::to_string(records_len) +
                                         " compressed bytes can give");
       }
+      // The frame header's content size is only a claim: a zstd block yields at most 128 KiB
+      // and takes at least 4 bytes (an RLE block), so check before allocating what it claims.
+      const uint64_t can_give = records.size() / 4 * (uint64_t{128} << 10) + (uint64_t{128} << 10);
+      if (uncompressed_size > can_give) {
+        c.Fail("uncompressed_size", std::to_string(uncompressed_size) + " is more than " +
+                                        std::to_string(records_len) + " bytes of zstd blocks can give (" +
+                                        std::to_string(can_give) + ")");
+      }
       if (!dctx) dctx = ZSTD_createDCtx();
       buf.resize(uncompressed_size);
       const size_t n = ZSTD_decompressDCtx(dctx, buf.data(), buf.size(), records.data(), records.size());

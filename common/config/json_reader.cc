@@ -44,6 +44,9 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& source)
     const auto pos = what.find("syntax error");
     throw std::invalid_argument(source + ":" + std::to_string(line) + ":" + std::to_string(col) + ": invalid JSON (" +
                                 (pos == std::string::npos ? what : what.substr(pos)) + ")");
+  } catch (const nlohmann::json::exception& e) {
+    // A number beyond double's range (1e400) throws out_of_range 406, which carries no position.
+    throw std::invalid_argument(source + ": invalid JSON (" + e.what() + ")");
   }
 }
 

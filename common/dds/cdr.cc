@@ -28,6 +28,8 @@ std::string DecodeCdr(const dds_topic_descriptor_t& type, std::span<const uint8_
   const size_t pad = bytes[3] & 3u;  // trailing padding (see EncodeCdr)
   if (bytes.size() < 4 + pad) return "padding of " + std::to_string(pad) + " bytes in an empty payload";
   std::vector<char> payload(bytes.begin() + 4, bytes.end() - static_cast<std::ptrdiff_t>(pad));
+  // Every kwsim type has fields; an empty vector's data() is null, which Cyclone must not get.
+  if (payload.empty()) return "no payload after the encapsulation header (" + std::to_string(pad) + " padding bytes)";
   const auto size = static_cast<uint32_t>(payload.size());
   uint32_t off = 0;
   if (dds_stream_normalize_data(payload.data(), &off, size, little != kHostLittle, kXcdr1, type.m_ops) == nullptr)

@@ -102,6 +102,13 @@ bool ParseInt(std::string_view s, int64_t* out) {
 }
 
 std::string ReadAll(const fs::path& path, const fs::path& referenced_by, std::string_view field) {
+  // A device or FIFO (/dev/zero, /dev/stdin) would be read without end, or block.
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (!ec && fs::exists(st) && !fs::is_regular_file(st)) {
+    if (referenced_by.empty()) throw std::runtime_error(path.string() + ": not a regular file");
+    Fail(referenced_by, 0, field, path.string(), "data file is not a regular file");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     if (referenced_by.empty()) throw std::runtime_error(path.string() + ": cannot open file");
