@@ -296,6 +296,7 @@ int RunDisplay(const DisplayOptions& o) {
     uint64_t status_frames = 0;
     double status_ms_max = 0.0;
     bool announced_up = false, announced_gone = false, announced_built = false;
+    uint64_t announced_session = 0;
     int ready_frames = 0;
     int shot_wait = 0;
     double last_x = 0, last_y = 0;
@@ -341,6 +342,13 @@ int RunDisplay(const DisplayOptions& o) {
         std::fflush(stdout);
       }
       if (snap.liveness == client::Liveness::kAlive) announced_gone = false;
+      // A restarted server is a new session: say which one the view now shows.
+      if (snap.scene && snap.scene->session_id != announced_session) {
+        announced_session = snap.scene->session_id;
+        std::printf("kwsim-display: session %s (attempt %u)\n", client::HexHash(announced_session).c_str(),
+                    snap.scene->attempt_id);
+        std::fflush(stdout);
+      }
       if (snap.surfaces_built && !announced_built) {
         announced_built = true;
         std::printf("kwsim-display: surfaces built (%s triangles)\n", TrianglesText(renderer->triangles()).c_str());

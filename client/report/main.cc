@@ -197,6 +197,9 @@ class LiveSession {
     waitset_.Attach(tools_);
   }
   const dds::Participant& participant() const { return participant_; }
+  // ServerStatus' writer holds its liveliness lease: false once a server
+  // stopped or was killed (the lease lapsed), true again when one is back.
+  bool server_alive() const { return status_.AliveWriters() > 0; }
 
   // One batch of samples, fed to the analyzer in source-time order.
   void Poll(std::chrono::milliseconds timeout) {
@@ -312,9 +315,14 @@ int RunLive(const Options& o, SessionAnalyzer& a) {
                                                           std::chrono::duration<double>(o.duration_s))
                                     : Clock::time_point::max();
   size_t attempts_seen = 0;
+  bool alive = false;
   try {
     while (!g_stop && Clock::now() < end) {
       live->Poll(std::chrono::milliseconds(20));
+      if (live->server_alive() != alive) {
+        alive = !alive;
+        Log(alive ? "server up" : "server gone");
+      }
       if (a.attempts().size() != attempts_seen) {
         attempts_seen = a.attempts().size();
         const Metrics& m = a.attempts().back().metrics;

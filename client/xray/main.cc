@@ -112,14 +112,20 @@ int main(int argc, char** argv) {
                   size, size, sdd_mm, sid_mm, fluoro_rate_hz);
       std::fflush(stdout);
       const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(duration_s);
-      bool seen = false;
+      bool seen = false, up = false;
       uint64_t images = 0;
       while (!g_stop && (duration_s <= 0 || std::chrono::steady_clock::now() < end)) {
         x.Step(std::chrono::milliseconds(50));
         const auto live_now = x.mirror().liveness();
-        if (live_now == client::Liveness::kAlive && !seen) {
-          seen = true;
+        // Each change is told, as the other clients do: an operator (or a
+        // test) sees the server go and come back.
+        if (live_now == client::Liveness::kAlive && !up) {
+          seen = up = true;
           std::printf("kwsim-xray: server up\n");
+          std::fflush(stdout);
+        } else if (live_now == client::Liveness::kGone && up) {
+          up = false;
+          std::printf("kwsim-xray: server gone\n");
           std::fflush(stdout);
         }
         if (exit_when_gone && seen && live_now == client::Liveness::kGone) break;
