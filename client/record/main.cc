@@ -85,9 +85,17 @@ int main(int argc, char** argv) {
   auto next_status = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(status_s));
   std::optional<Clock::time_point> finish_at;
   int code = 0;
+  bool server_up = false;
   try {
     while (!g_stop) {
       rec->Poll(std::chrono::milliseconds(50));
+      if (rec->server_alive() != server_up) {
+        // Said at each change, as the other clients do; the recording goes on
+        // (a restarted server's session lands in the same file).
+        server_up = !server_up;
+        std::printf("kwsim-record: server %s\n", server_up ? "up" : "gone");
+        std::fflush(stdout);
+      }
       const auto now = Clock::now();
       const double elapsed = std::chrono::duration<double>(now - t0).count();
       if (duration_s > 0 && elapsed >= duration_s) break;

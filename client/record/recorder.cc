@@ -336,6 +336,12 @@ void Recorder::Close() {
   CloseFile();
 }
 
+bool Recorder::server_alive() const {
+  for (const auto& t : topics_)
+    if (t->kind == Kind::kServerStatus) return t->reader->AliveWriters() > 0;
+  return false;
+}
+
 std::vector<TopicCounts> Recorder::counts() const {
   std::vector<TopicCounts> out;
   for (const auto& t : topics_) {

@@ -69,6 +69,9 @@ class Recorder {
   std::vector<TopicCounts> counts() const;
   uint64_t total_messages() const;
   uint64_t total_missed() const;  // missed + lost over all topics
+  // The server's ServerStatus writer holds its liveliness lease: false once
+  // it stopped or was killed (within the lease), true while one is up.
+  bool server_alive() const;
   const std::vector<std::string>& files() const { return files_; }
   // Per file, the bytes of the latched state re-written at its start (0 for
   // the first file): what --split-size-mb does not count.

@@ -58,4 +58,10 @@ int RawReader::MatchedWriters() const {
   return static_cast<int>(st.current_count);
 }
 
+int RawReader::AliveWriters() const {
+  dds_liveliness_changed_status_t st{};
+  Check(dds_get_liveliness_changed_status(reader_.get(), &st), "dds_get_liveliness_changed_status", name_);
+  return static_cast<int>(st.alive_count);
+}
+
 }  // namespace kwsim::dds

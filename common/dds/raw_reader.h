@@ -34,6 +34,8 @@ class RawReader {
   uint64_t LostSamples() const;
   uint64_t RejectedSamples() const;
   int MatchedWriters() const;
+  // Matched writers whose liveliness holds (a killed writer's lease lapses).
+  int AliveWriters() const;
   dds_entity_t condition() const { return condition_.get(); }
   const std::string& topic_name() const { return name_; }
 

@@ -852,11 +852,12 @@ TEST_F(ProcessFaults, ServerKilledAndRestartedUnderItsClientsIsSeenGoneWithinOne
   const auto killed = Clock::now();
   server->Kill(SIGKILL);
   ASSERT_EQ(server->Wait(10s), -SIGKILL);
-  // Each client's own word that the server is gone (the recorder has none: see the report).
+  // Each client's own word that the server is gone.
   const std::map<std::string, std::string> gone_line = {{"observe", "\"server_gone\""},
                                                         {"display", "kwsim-display: server gone"},
                                                         {"gui", "(wait_for gone): ok"},
                                                         {"xray", "kwsim-xray: server gone"},
+                                                        {"record", "kwsim-record: server gone"},
                                                         {"report", "kwsim-report: server gone"}};
   std::map<std::string, Row> rows;
   for (const auto& n : kClients) rows[n].client = n;
@@ -948,7 +949,8 @@ TEST_F(ProcessFaults, ServerKilledAndRestartedUnderItsClientsIsSeenGoneWithinOne
               f.metadata_sessions.end());
     ASSERT_GT(f.first_scene_log_ns_of, restart_realtime_ns);
     rows["record"].resync_s = static_cast<double>(f.first_scene_log_ns_of - restart_realtime_ns) * 1e-9;
-    rows["record"].note = "no 'server gone' of its own";
+    EXPECT_TRUE(clients["record"]->WaitFor("kwsim-record: server up", 1s, mark["record"]))
+        << clients["record"]->Tail();
   }
 
   std::printf("\n[faults] server SIGKILLed under its clients and restarted (session %s -> %s)\n", Hex(old_session).c_str(),
