@@ -50,6 +50,7 @@ endif()
 add_subdirectory(common)
 add_subdirectory(server)
 add_subdirectory(client)
+add_subdirectory(interop)
 
 if(KWSIM_BUILD_TESTS)
   enable_testing()

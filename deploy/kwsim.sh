@@ -30,6 +30,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   iproute2 nftables
   clang libclang-rt-14-dev llvm
+  libfastrtps-dev fastddsgen default-jre-headless
 )
 
 log() { printf '[kwsim] %s\n' "$*" >&2; }

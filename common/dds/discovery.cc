@@ -6,9 +6,11 @@ namespace kwsim::dds {
 
 PublicationDirectory::PublicationDirectory(const Participant& p)
     : reader_(Check(dds_create_reader(p.handle(), DDS_BUILTIN_TOPIC_DCPSPUBLICATION, nullptr, nullptr),
-                    "dds_create_reader", "DCPSPublication")) {}
+                    "dds_create_reader", "DCPSPublication")),
+      naming_(p.naming()) {}
 
-std::vector<ParticipantKey> PublicationDirectory::Publishing(const std::string& topic) {
+std::vector<ParticipantKey> PublicationDirectory::Publishing(const std::string& logical_topic) {
+  const std::string topic = WireTopicName(logical_topic, naming_);
   std::vector<ParticipantKey> keys;
   constexpr int kBatch = 256;
   void* buf[kBatch] = {nullptr};

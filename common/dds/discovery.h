@@ -14,11 +14,13 @@ namespace kwsim::dds {
 class PublicationDirectory {
  public:
   explicit PublicationDirectory(const Participant& p);
-  // The participants with a live writer on `topic` (as discovered so far).
+  // The participants with a live writer on `topic` (its kwsim name; matched
+  // under the participant's naming), as discovered so far.
   std::vector<ParticipantKey> Publishing(const std::string& topic);
 
  private:
   Entity reader_;
+  Naming naming_;
 };
 
 }  // namespace kwsim::dds

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "common/dds/error.h"
+#include "common/dds/naming.h"
 #include "common/dds/participant.h"
 #include "common/dds/qos.h"
 #include "common/dds/topics.h"
@@ -88,7 +89,8 @@ class Topic {
  public:
   explicit Topic(const Participant& p, const char* name = TopicTraits<T>::kName)
       : name_(name),
-        topic_(Check(dds_create_topic(p.handle(), TopicTraits<T>::Descriptor(), name, nullptr, nullptr),
+        topic_(Check(dds_create_topic(p.handle(), WireDescriptor(*TopicTraits<T>::Descriptor(), p.naming()),
+                                      WireTopicName(name, p.naming()).c_str(), nullptr, nullptr),
                      "dds_create_topic", name)) {}
   dds_entity_t handle() const { return topic_.get(); }
   const std::string& name() const { return name_; }

@@ -93,7 +93,9 @@ uint32_t DomainFromEnv(uint32_t fallback) {
 }
 
 Participant::Participant(const ParticipantOptions& options)
-    : domain_id_(options.domain_id), config_path_(ResolveConfigPath(options.config_path)) {
+    : domain_id_(options.domain_id),
+      config_path_(ResolveConfigPath(options.config_path)),
+      naming_(ParseNaming(options.naming, options.name)) {
   if (domain_id_ > 232) throw DdsError("Participant", options.name, "domain id " + std::to_string(domain_id_) + " out of range 0..232");
   {
     std::lock_guard lock(g_domains_mutex);

@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <string>
 
+#include "common/dds/naming.h"
+
 namespace kwsim::dds {
 
 struct ParticipantOptions {
@@ -15,6 +17,9 @@ struct ParticipantOptions {
   // installed share folder (ResolveConfigPath).
   std::string config_path;
   std::string name = "kwsim";  // for error messages
+  // Topic and type names on the wire: "kwsim" or "ros2" (naming.h). Empty:
+  // $KWSIM_DDS_NAMING, else "kwsim".
+  std::string naming = {};  // "= {}": callers that brace-initialise the first three fields do not warn
 };
 
 // Returns the config file to use: `requested` if given (must exist and be
@@ -35,10 +40,12 @@ class Participant {
   int32_t handle() const { return participant_; }
   uint32_t domain_id() const { return domain_id_; }
   const std::string& config_path() const { return config_path_; }
+  Naming naming() const { return naming_; }
 
  private:
   uint32_t domain_id_;
   std::string config_path_;
+  Naming naming_;
   int32_t participant_ = 0;
 };
 

@@ -7,8 +7,9 @@ namespace kwsim::dds {
 RawReader::RawReader(const Participant& p, const dds_topic_descriptor_t& type, const std::string& topic_name,
                      QosProfile profile, const QosOverrides& overrides)
     : name_(topic_name),
-      topic_(Check(dds_create_topic(p.handle(), &type, topic_name.c_str(), nullptr, nullptr), "dds_create_topic",
-                   topic_name)) {
+      topic_(Check(dds_create_topic(p.handle(), WireDescriptor(type, p.naming()),
+                                    WireTopicName(topic_name, p.naming()).c_str(), nullptr, nullptr),
+                   "dds_create_topic", topic_name)) {
   Qos qos(profile, overrides);
   reader_ = Entity(Check(dds_create_reader(p.handle(), topic_.get(), qos.get(), nullptr), "dds_create_reader", name_));
   condition_ = Entity(Check(dds_create_readcondition(reader_.get(), DDS_ANY_STATE), "dds_create_readcondition", name_));

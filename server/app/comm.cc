@@ -59,7 +59,7 @@ struct CommBridge::Impl {
         servo(&sv),
         mirror(s.volume),
         hasher(mirror),
-        participant({o.domain, o.dds_config, "kwsim-server"}),
+        participant({o.domain, o.dds_config, "kwsim-server", o.naming}),
         tool_w(participant),
         fsm_w(participant),
         scene_w(participant),

@@ -35,6 +35,7 @@ struct Options {
   std::string device = "sim";
   std::string clock = "virtual";
   std::string dds_config;
+  bool ros2_names = false;
   std::string summary_json;
   double duration_s = 0.0;
   double toolstate_rate_hz = 250.0;
@@ -86,6 +87,9 @@ int main(int argc, char** argv) {
   app.add_option("--clock", o.clock, "realtime (1 kHz, absolute deadlines) | virtual (as fast as possible)")
       ->check(CLI::IsMember({"realtime", "virtual"}));
   app.add_option("--dds-config", o.dds_config, "Cyclone DDS XML config (default: deploy/cyclonedds-loopback.xml)");
+  app.add_flag("--ros2-names", o.ros2_names,
+               "DDS topic and type names as ROS 2 uses them (rt/kwsim/tool_state, kwsim_msgs::msg::dds_::ToolState_); "
+               "as KWSIM_DDS_NAMING=ros2, which every client reads");
   app.add_option("--duration", o.duration_s, "seconds to run (default: the scenario's; 0 with remote: until stopped)")
       ->check(CLI::Range(0.0, 1e7));
   app.add_option("--summary-json", o.summary_json, "write the run's summary here");
@@ -172,6 +176,7 @@ int main(int argc, char** argv) {
     try {
       server::CommOptions co;
       co.dds_config = o.dds_config;
+      if (o.ros2_names) co.naming = "ros2";
       co.domain = dds::DomainFromEnv(0);
       co.toolstate_every_ticks = toolstate_every;
       co.remote = remote.get();

@@ -190,20 +190,18 @@ TEST(DdsConfig, MalformedConfigFileIsNamedInTheError) {
   std::filesystem::remove_all(dir);
 }
 
-// The lab profile ships with a placeholder address; with this machine's
-// loopback address in its place it must be a config Cyclone accepts.
-TEST(DdsConfig, LabProfileIsAcceptedByCyclone) {
-  std::ifstream in(std::filesystem::path(KWSIM_SOURCE_DIR) / "deploy/cyclonedds-lab.xml");
-  ASSERT_TRUE(in.good());
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string placeholder = "192.168.10.10\"/>\n      </Interfaces>";
-  const auto pos = text.find(placeholder);
-  ASSERT_NE(pos, std::string::npos);
-  text.replace(pos, 13, "127.0.0.1");
-  const auto path = std::filesystem::temp_directory_path() / ("kwsim-lab-" + std::to_string(getpid()) + ".xml");
-  std::ofstream(path) << text;
-  EXPECT_NO_THROW(Participant p({test::IsolatedDomain(), path.string(), "lab"}));
-  std::filesystem::remove(path);
+// The lab profile takes each PC's address from KWSIM_DDS_ADDRESS (Cyclone
+// expands ${VAR:-default} in its config): with this machine's loopback
+// address it is a config Cyclone accepts, unedited; without it the default
+// 192.168.10.10, not an address of this machine, is refused.
+TEST(DdsConfig, LabProfileIsAcceptedByCycloneWithThisPcsAddress) {
+  const std::string path = (std::filesystem::path(KWSIM_SOURCE_DIR) / "deploy/cyclonedds-lab.xml").string();
+  ASSERT_TRUE(std::filesystem::is_regular_file(path));
+  ASSERT_EQ(setenv("KWSIM_DDS_ADDRESS", "127.0.0.1", 1), 0);
+  EXPECT_NO_THROW(Participant p({test::IsolatedDomain(), path, "lab"}));
+  ASSERT_EQ(unsetenv("KWSIM_DDS_ADDRESS"), 0);
+  EXPECT_THROW(Participant p({test::IsolatedDomain(), path, "lab"}), DdsError)
+      << "the default address 192.168.10.10 is not this machine's";
 }
 
 }  // namespace

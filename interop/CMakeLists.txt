@@ -1,0 +1,2 @@
+# Programs that check kwsim against other DDS stacks (issue 12).
+add_subdirectory(fastdds)
