@@ -29,15 +29,16 @@ PACKAGES=(
   nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   iproute2 nftables
-  clang libclang-rt-14-dev llvm
   libfastrtps-dev fastddsgen default-jre-headless
 )
+# Only `fuzz` needs these (clang's libFuzzer and sanitizer runtimes, llvm-symbolizer).
+FUZZ_PACKAGES=(clang libclang-rt-14-dev llvm)
 
 log() { printf '[kwsim] %s\n' "$*" >&2; }
 
-cmd_setup() {
+cmd_setup() {  # cmd_setup [extra packages...]
   local missing=()
-  for p in "${PACKAGES[@]}"; do
+  for p in "${PACKAGES[@]}" "$@"; do
     if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
       missing+=("$p")
     fi
@@ -286,7 +287,7 @@ BUILD_FUZZ="$ROOT/build-fuzz"
 FUZZ_TARGETS=(scenario volume validate mcap chunk)
 
 cmd_fuzz() {
-  cmd_setup
+  cmd_setup "${FUZZ_PACKAGES[@]}"
   command -v clang++ >/dev/null || { log "fuzz: clang++ not found (Debian: clang libclang-rt-14-dev llvm)"; exit 1; }
   local secs="${KWSIM_FUZZ_SECONDS:-60}" mem="${KWSIM_FUZZ_MEMORY_MB:-512}"
   local flags="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g"
