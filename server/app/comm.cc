@@ -648,7 +648,7 @@ struct CommBridge::Impl {
   std::atomic<int> phase{static_cast<int>(ServoPhase::kWaiting)};
   std::mutex start_mutex;  // COMMAND_START_SESSION (receiver thread) -> main thread
   std::condition_variable start_cv;
-  bool start_accepting = false;
+  bool start_accepting = options.wait_for_start;  // from the first command: a START during start-up is not refused
   bool start_requested = false;
   std::string trainee_id;
   std::atomic<uint64_t> published{0};

@@ -46,6 +46,7 @@ inline std::vector<std::string> DevicePathThreadNames() {
 struct CommOptions {
   std::string dds_config;       // empty: the loopback profile
   std::string naming;           // DDS names, "kwsim" | "ros2"; empty: $KWSIM_DDS_NAMING (common/dds/naming.h)
+  bool wait_for_start = false;  // START_SESSION accepted from the first command (--wait-for-start)
   uint32_t domain = 0;
   uint32_t toolstate_every_ticks = 4;  // ToolState carries every Nth tick (4: 250 Hz)
   RemoteDevice* remote = nullptr;  // set when --device remote

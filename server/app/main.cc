@@ -177,6 +177,7 @@ int main(int argc, char** argv) {
       server::CommOptions co;
       co.dds_config = o.dds_config;
       if (o.ros2_names) co.naming = "ros2";
+      co.wait_for_start = o.wait_for_start;
       co.domain = dds::DomainFromEnv(0);
       co.toolstate_every_ticks = toolstate_every;
       co.remote = remote.get();
@@ -225,15 +226,19 @@ int main(int argc, char** argv) {
     }
   }
   const auto wall0 = std::chrono::steady_clock::now();
-  servo->Start(ticks);
-  if (comm) comm->SetPhase(server::ServoPhase::kRunning);
-  if (clock == server::ClockMode::kRealtime) {
-    const auto& sch = servo->scheduling();
-    std::printf("kwsim-server: real-time scheduling %s, memory %s%s%s\n", sch.realtime_granted ? "granted" : "NOT granted",
-                sch.memory_locked ? "locked" : "NOT locked", sch.note.empty() ? "" : ": ", sch.note.c_str());
+  // Stopped while waiting to start: the servo never runs (the summary says 0 ticks).
+  if (!g_stop) {
+    servo->Start(ticks);
+    if (comm) comm->SetPhase(server::ServoPhase::kRunning);
+    if (clock == server::ClockMode::kRealtime) {
+      const auto& sch = servo->scheduling();
+      std::printf("kwsim-server: real-time scheduling %s, memory %s%s%s\n",
+                  sch.realtime_granted ? "granted" : "NOT granted", sch.memory_locked ? "locked" : "NOT locked",
+                  sch.note.empty() ? "" : ": ", sch.note.c_str());
+    }
+    std::printf("kwsim-server: ready\n");
+    std::fflush(stdout);
   }
-  std::printf("kwsim-server: ready\n");
-  std::fflush(stdout);
 
   nlohmann::json transitions = nlohmann::json::array();
   nlohmann::json visited = nlohmann::json::array({kStateNames[0]});

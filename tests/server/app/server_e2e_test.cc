@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -246,6 +247,45 @@ TEST_F(ServerE2E, WaitForStartHoldsTheServoUntilStartSessionWhichNamesTheTrainee
   EXPECT_GE(ticks, 1900u);  // the 2 s run at 1 kHz
   EXPECT_EQ(server.Wait(30s), 0) << server.output();
   EXPECT_NE(server.output().find("session started by trainee trainee-7"), std::string::npos) << server.output();
+}
+
+// A START_SESSION written as soon as the server's Command reader is there
+// (while it still publishes the volume) is accepted, not refused as if the
+// server started by itself; a server stopped while it waits never runs its
+// servo.
+TEST_F(ServerE2E, StartSessionDuringStartUpIsAcceptedAndAStopWhileWaitingRunsNoTick) {
+  {
+    Subprocess server({test::BinPath("kwsim-server"), "--scenario", scenario_, "--clock", "realtime", "--duration", "1",
+                       "--wait-for-start"});
+    dds::Participant p({domain_, "", "early-gui"});
+    dds::Writer<kwsim_Command> cmd_w(p);
+    dds::Reader<kwsim_CommandReply> reply_r(p);
+    ASSERT_TRUE(cmd_w.WaitForReaders(1, 60s)) << server.output();
+    ASSERT_TRUE(reply_r.WaitForWriters(1, 20s));
+    kwsim_Command c{};
+    std::snprintf(c.client_id, sizeof c.client_id, "early-gui");
+    c.command_id = 1;
+    c.kind = kwsim_COMMAND_START_SESSION;
+    cmd_w.Write(c);
+    std::optional<kwsim_CommandReply> reply;
+    for (auto end = std::chrono::steady_clock::now() + 20s; !reply && std::chrono::steady_clock::now() < end;)
+      reply_r.WaitTakeEach([&](const kwsim_CommandReply& r, const dds::SampleInfo&) { reply = r; }, 100ms);
+    ASSERT_TRUE(reply) << server.output();
+    EXPECT_EQ(reply->status, kwsim_COMMAND_ACCEPTED) << reply->reason;
+    EXPECT_EQ(server.Wait(60s), 0) << server.output();
+    EXPECT_NE(server.output().find("session started"), std::string::npos) << server.output();
+  }
+  const std::string summary = (dir_ / "stopped-summary.json").string();
+  Subprocess server({test::BinPath("kwsim-server"), "--scenario", scenario_, "--clock", "realtime", "--duration", "5",
+                     "--wait-for-start", "--summary-json", summary});
+  ASSERT_TRUE(server.WaitForLine("COMMAND_START_SESSION", 60s)) << server.output();
+  server.Kill(SIGTERM);
+  EXPECT_EQ(server.Wait(30s), 0) << server.output();
+  EXPECT_EQ(server.output().find("kwsim-server: ready"), std::string::npos) << server.output();
+  std::ifstream in(summary);
+  ASSERT_TRUE(in.good()) << server.output();
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["ticks"].get<uint64_t>(), 0u) << "the servo ran after a stop while waiting";
 }
 
 TEST_F(ServerE2E, LoadScenarioCommandRejectsABadFileAndSwapsToAGoodOne) {
