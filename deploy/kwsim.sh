@@ -175,6 +175,17 @@ cmd_demo() {
     >"$ROOT/out/report-live.log" 2>&1 &
   local report_live=$!
   wait_for_line "$ROOT/out/record.log" "recording" "$record" 20 || log "demo: kwsim-record did not start"
+  # Another DDS stack on the same session: the Fast DDS peer (built when
+  # Debian's Fast DDS and fastddsgen are there) decodes what the server
+  # publishes; its FsmTransitions and Scenes are kept, its ToolStates counted.
+  local fastdds=""
+  if [ -x "$bin/kwsim-fastdds-peer" ]; then
+    log "demo: kwsim-fastdds-peer (eProsima Fast DDS) subscribed, out/fastdds-peer.jsonl"
+    "$bin/kwsim-fastdds-peer" subscribe --xml "$ROOT/interop/fastdds/fastdds-loopback.xml" --duration 600 2>"$ROOT/out/fastdds-peer.log" |
+      awk '/"topic":"ToolState"/ { n++; next } { print; fflush() } END { printf "{\"event\":\"toolstates\",\"count\":%d}\n", n }' \
+      >"$ROOT/out/fastdds-peer.jsonl" &
+    fastdds=$!
+  fi
   log "demo: the default scenario (embedded hand phantom, scripted operator) on kwsim-server, real-time clock (100 s), DDS on loopback"
   local status=0
   # --clock realtime: the displays and the GUI see the procedure as a trainee
@@ -212,6 +223,11 @@ cmd_demo() {
   wait "$gui" || { log "demo: kwsim-gui failed: $(tail -n 3 "$ROOT/out/gui.log")"; status=1; }
   wait "$record" || { log "demo: kwsim-record failed: $(tail -n 3 "$ROOT/out/record.log")"; status=1; }
   kill -TERM "$report_live" 2>/dev/null || true
+  if [ -n "$fastdds" ]; then
+    pkill -TERM -f "kwsim-fastdds-peer subscribe --xml $ROOT" 2>/dev/null || true
+    wait "$fastdds" 2>/dev/null || true
+    log "demo: the Fast DDS peer decoded $(grep -o '"count":[0-9]*' "$ROOT/out/fastdds-peer.jsonl" | tail -1 | cut -d: -f2) ToolStates, $(grep -c '"topic":"FsmTransition"' "$ROOT/out/fastdds-peer.jsonl" || true) transitions and $(grep -c '"topic":"Scene"' "$ROOT/out/fastdds-peer.jsonl" || true) Scenes"
+  fi
   wait "$report_live" || { log "demo: kwsim-report --live failed: $(tail -n 3 "$ROOT/out/report-live.log")"; status=1; }
   log "demo: $(grep -m1 'messages in' "$ROOT/out/record.log" | sed 's/^kwsim-record: //')"
   log "demo: kwsim-report on the recording: out/report/report.html, out/report.json"
@@ -231,7 +247,7 @@ cmd_demo() {
   log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
   log "demo: $(tail -n 1 "$ROOT/out/xray.log")"
   log "demo: kwsim-display wrote $(find "$ROOT/out/display-transitions" -name '*.png' 2>/dev/null | wc -l) transition screenshots; $(grep -h "frames, frame mean" "$ROOT/out/display.log" | sed 's/^kwsim-display: //')"
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; session.mcap: the recording (Foxglove opens it), record-stats.json; report/report.html and report.json: the session report, assessment-live.json: what kwsim-report --live published; replay-observe.jsonl: the replay as an observer saw it; server.log, xray.log, display.log, gui.log)"
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; session.mcap: the recording (Foxglove opens it), record-stats.json; report/report.html and report.json: the session report, assessment-live.json: what kwsim-report --live published; replay-observe.jsonl: the replay as an observer saw it; fastdds-peer.jsonl: what the Fast DDS client decoded; server.log, xray.log, display.log, gui.log)"
   return $status
 }
 
