@@ -262,7 +262,7 @@ cmd_test() {
   # -O1 -g1: sanitizers catch the same, compile faster than -O2 -g, and
   # stack traces keep file:line.
   configure "$BUILD_ASAN" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
-    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1" -DKWSIM_SANITIZE=ON -DKWSIM_BUILD_BENCH=OFF
+    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1" -DKWSIM_SANITIZE=ON -DKWSIM_BUILD_BENCH=OFF -DKWSIM_BUILD_INTEROP=OFF
   build_dir "$BUILD_ASAN"
   log "running the suite under ASan + UBSan"
   # deploy/lsan.supp: what Mesa's GL stack keeps until exit (the GL clients' tests).

@@ -21,7 +21,15 @@ target_precompile_headers(kwsim_test_pch PRIVATE
 
 function(kwsim_add_test name)
   cmake_parse_arguments(T "SERIAL" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
-  add_executable(${name} ${T_SOURCES})
+  # The sanitizer pass runs `ctest -LE release-only`: there those binaries
+  # are targets (for add_dependencies) but neither built nor registered.
+  set(_skip FALSE)
+  if(KWSIM_SANITIZE AND "release-only" IN_LIST T_LABELS)
+    set(_skip TRUE)
+    add_executable(${name} EXCLUDE_FROM_ALL ${T_SOURCES})
+  else()
+    add_executable(${name} ${T_SOURCES})
+  endif()
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main kwsim_warnings)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE KWSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -40,7 +48,9 @@ function(kwsim_add_test name)
   if(T_LABELS)
     list(APPEND _props LABELS "${T_LABELS}")
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${_props})
+  if(NOT _skip)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${_props})
+  endif()
 endfunction()
 
 foreach(dir common/math common/rt common/config common/volume common/dds common/validate common/io
