@@ -48,6 +48,7 @@
 #include <vector>
 
 #include "bench/support/ddsperf.h"
+#include "bench/support/files.h"
 #include "bench/support/report.h"
 #include "client/core/command_client.h"
 #include "common/dds/endpoint.h"
@@ -62,6 +63,9 @@ using Json = nlohmann::json;
 
 namespace {
 
+using kwsim::bench::ExeDir;
+using kwsim::bench::ReadFile;
+
 constexpr const char* kBench = "contract";
 constexpr const char* kReady = "kwsim-server: ready";
 
@@ -74,20 +78,6 @@ std::string Num(double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%g", v);
   return buf;
-}
-
-std::string ExeDir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  std::string p(buf, n > 0 ? static_cast<size_t>(n) : 0);
-  return p.substr(0, p.rfind('/') + 1);
-}
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
 }
 
 std::string Tail(const std::string& path, size_t chars = 1500) {

@@ -36,6 +36,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench/support/files.h"
 #include "bench/support/report.h"
 #include "common/dds/endpoint.h"
 #include "common/rt/thread_priority.h"
@@ -43,6 +44,9 @@
 extern char** environ;
 
 namespace {
+
+using kwsim::bench::ExeDir;
+using kwsim::bench::ReadFile;
 
 using namespace kwsim;
 using bench::Quantile;
@@ -57,20 +61,6 @@ constexpr double kRatioFloorUs = 10;       // period_error_p99_ratio's least div
 constexpr double kDeliveryTarget = 0.99;    // best effort, but the displays and the recorder want (nearly) every tick
 
 double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-std::string ExeDir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  std::string p(buf, n > 0 ? static_cast<size_t>(n) : 0);
-  return p.substr(0, p.rfind('/') + 1);
-}
-
-std::string ReadFile(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
 
 std::vector<std::string> Lines(const fs::path& p) {
   std::vector<std::string> out;

@@ -20,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench/support/files.h"
 #include "bench/support/report.h"
 #include "common/dds/endpoint.h"
 
@@ -29,14 +30,9 @@ using kwsim::bench::Report;
 
 namespace {
 
-uint64_t NowNs() { return kwsim::bench::MonotonicNs(); }
+using kwsim::bench::ExeDir;
 
-std::string ExeDir() {
-  char buf[4096];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  std::string p(buf, n > 0 ? static_cast<size_t>(n) : 0);
-  return p.substr(0, p.rfind('/') + 1);
-}
+uint64_t NowNs() { return kwsim::bench::MonotonicNs(); }
 
 pid_t Spawn(std::vector<std::string> args, const std::string& out_file) {
   std::vector<char*> argv;
