@@ -387,6 +387,8 @@ int main(int argc, char** argv) {
 
   const auto& c = state->counters;
   const server::LoopStats stats = servo->stats().Load();
+  const auto& period = servo->period_error_histogram();
+  const auto& compute = servo->compute_histogram();
   const server::BoneMesherStats mesher = servo->mesher_stats();
   nlohmann::json summary = {
       {"scenario", model->scenario.name},
@@ -421,12 +423,20 @@ int main(int argc, char** argv) {
                          {"bricks_dropped", mesher.bricks_dropped},
                          {"swapped_in", state->bone_collider_drilled}}},
       {"volume_hash", volume::HexHash(comm ? comm->volume_hash() : state->volume.ContentHash())},
-      {"loop", {{"period_error_p50_us", stats.period_error_p50_us},
-                {"period_error_p99_us", stats.period_error_p99_us},
-                {"period_error_p999_us", stats.period_error_p999_us},
-                {"compute_p50_us", stats.compute_p50_us},
-                {"compute_p99_us", stats.compute_p99_us},
-                {"compute_max_us", stats.compute_max_us},
+      // The whole run (the servo's since-start histograms, read after it
+      // stopped); the last 1 s ServerStatus window beside it.
+      {"loop", {{"period_error_p50_us", period.Quantile(0.5)},
+                {"period_error_p99_us", period.Quantile(0.99)},
+                {"period_error_p999_us", period.Quantile(0.999)},
+                {"period_error_max_us", period.max_us()},
+                {"compute_p50_us", compute.Quantile(0.5)},
+                {"compute_p99_us", compute.Quantile(0.99)},
+                {"compute_max_us", compute.max_us()},
+                {"samples", compute.count()},
+                {"last_window", {{"window_s", stats.window_s},
+                                 {"period_error_p99_us", stats.period_error_p99_us},
+                                 {"compute_p99_us", stats.compute_p99_us},
+                                 {"rate_hz", stats.rate_hz}}},
                 {"overruns", stats.overruns},
                 {"realtime_scheduling", servo->scheduling().realtime_granted},
                 {"scheduling_note", servo->scheduling().note}}},
