@@ -51,6 +51,11 @@
     </Discovery>
     <Internal>
       <SocketReceiveBufferSize min="2MB"/>
+      <!-- A reliable writer's heartbeat slows from 100 ms by doubling once it
+           has written nothing for five beats, up to 8 s by default: a reader
+           that lost part of the volume's burst (a lossy link, a late joiner)
+           then waits seconds per retransmit round. 1 s at most. -->
+      <HeartbeatInterval max="1 s">100 ms</HeartbeatInterval>
     </Internal>
     <Tracing>
       <Verbosity>warning</Verbosity>
