@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   std::string dds_config, stats_json;
   double duration_s = 0, status_s = 5, split_mb = 0;
   bool until_finished = false;
-  int nice = kwsim::rt::kClientNice;  // yields to a servo on the same PC; its deep-history readers lose nothing for it
+  int nice = 0;  // the recording loses nothing to a busy PC; --nice 10 beside a servo without SCHED_FIFO
   app.add_option("-o,--output", o.output, "MCAP file to write (with --split-*: <stem>-0001.mcap, ...)")->required();
   app.add_option("--split-size-mb", split_mb, "start a new file when this one holds this much beyond the latched state re-written at its start (0: never)")
       ->check(CLI::Range(0.0, 1e6));
@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
   app.add_option("--status-interval", status_s, "seconds between status lines (0: none)")->check(CLI::Range(0.0, 3600.0));
   app.add_option("--stats-json", stats_json, "write the counts (per topic: messages, missed, lost) here at exit");
   app.add_option("--dds-config", dds_config, "Cyclone DDS XML config (default: KWSIM_DDS_CONFIG, else loopback)");
-  app.add_option("--nice", nice, "scheduling nice value (0-19; default 10: yields to a servo on the same PC)")->check(CLI::Range(0, 19));
+  app.add_option("--nice", nice, "scheduling nice value (0-19; default 0: the recording keeps up with a burst; 10 beside a servo without SCHED_FIFO)")->check(CLI::Range(0, 19));
   CLI11_PARSE(app, argc, argv);
   o.split_bytes = static_cast<uint64_t>(split_mb * 1024 * 1024);
   if (const kwsim::rt::ReniceResult rn = kwsim::rt::ReniceProcess(nice); rn.failed > 0)
