@@ -516,6 +516,9 @@ ServoWindow ServoQuiet(const std::vector<Truth::Status>& all, uint64_t session, 
   return w;
 }
 
+// The clients each fault test runs, in kill order.
+const std::vector<std::string> kClients = {"observe", "display", "gui", "xray", "record", "report"};
+
 class ProcessFaults : public test::ServerFixture {
  protected:
   void SetUp() override {
@@ -548,6 +551,20 @@ class ProcessFaults : public test::ServerFixture {
   }
 
   // Client `name`, its `gen`-th start (files of its own per start).
+  // Every client of kClients started (generation 1) and in sync with the server.
+  std::map<std::string, std::unique_ptr<Child>> StartClientsInSync() {
+    std::map<std::string, std::unique_ptr<Child>> clients;
+    for (const auto& n : kClients) clients[n] = StartClient(n, 1);
+    for (const auto& n : kClients) {
+      WaitInSync(n, *clients[n], 1);
+      if (HasFatalFailure()) {
+        ADD_FAILURE() << n << " not in sync";
+        break;
+      }
+    }
+    return clients;
+  }
+
   std::unique_ptr<Child> StartClient(const std::string& name, int gen) {
     const std::string g = std::to_string(gen);
     std::vector<std::string> a;
@@ -610,7 +627,6 @@ class ProcessFaults : public test::ServerFixture {
   std::string gui_script_;
 };
 
-const std::vector<std::string> kClients = {"observe", "display", "gui", "xray", "record", "report"};
 
 struct Row {
   std::string client;
@@ -637,12 +653,8 @@ constexpr uint64_t kOverrunsFloorPerWindow = 25;
 TEST_F(ProcessFaults, EachClientKilledMidDrillingAndRestartedCatchesUpAndTheServoIsUndisturbed) {
   auto server = StartServer("60");
   ASSERT_FALSE(HasFailure());
-  std::map<std::string, std::unique_ptr<Child>> clients;
-  for (const auto& n : kClients) clients[n] = StartClient(n, 1);
-  for (const auto& n : kClients) {
-    WaitInSync(n, *clients[n], 1);
-    ASSERT_FALSE(HasFatalFailure()) << n;
-  }
+  auto clients = StartClientsInSync();
+  ASSERT_FALSE(HasFatalFailure());
   const auto st0 = truth_->WaitSession(0, 10s);
   ASSERT_TRUE(st0);
   const uint64_t session = st0->session_id;
@@ -836,12 +848,8 @@ TEST_F(ProcessFaults, EachClientKilledMidDrillingAndRestartedCatchesUpAndTheServ
 TEST_F(ProcessFaults, ServerKilledAndRestartedUnderItsClientsIsSeenGoneWithinOneSecondAndTakenUpAgain) {
   auto server = StartServer("60");
   ASSERT_FALSE(HasFailure());
-  std::map<std::string, std::unique_ptr<Child>> clients;
-  for (const auto& n : kClients) clients[n] = StartClient(n, 1);
-  for (const auto& n : kClients) {
-    WaitInSync(n, *clients[n], 1);
-    ASSERT_FALSE(HasFatalFailure()) << n;
-  }
+  auto clients = StartClientsInSync();
+  ASSERT_FALSE(HasFatalFailure());
   const auto st0 = truth_->WaitSession(0, 10s);
   ASSERT_TRUE(st0);
   const uint64_t old_session = st0->session_id;
