@@ -56,6 +56,18 @@
            that lost part of the volume's burst (a lossy link, a late joiner)
            then waits seconds per retransmit round. 1 s at most. -->
       <HeartbeatInterval max="1 s">100 ms</HeartbeatInterval>
+      <!-- A reader that joins while the server writes its volume (3740
+           chunks in a burst) catches up on the history through a per-reader
+           re-order buffer, fed while the live burst goes on. With the
+           defaults (256 queued deliveries, 128 re-ordered samples) a busy PC
+           fills them, and Cyclone 0.10.2 then sometimes marked such a reader
+           in sync with a few chunks never delivered (seen under 7-12 % loss:
+           4 of 78 readers short by 1-11 bricks; with these 0 of 120). The
+           client library also fetches the volume again when bricks stay
+           missing (SessionMirror). Memory is only taken while samples wait. -->
+      <DeliveryQueueMaxSamples>4096</DeliveryQueueMaxSamples>
+      <PrimaryReorderMaxSamples>4096</PrimaryReorderMaxSamples>
+      <SecondaryReorderMaxSamples>4096</SecondaryReorderMaxSamples>
     </Internal>
     <Tracing>
       <Verbosity>warning</Verbosity>

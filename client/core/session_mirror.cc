@@ -26,8 +26,9 @@ std::string Text(const char (&s)[N]) {
 
 struct SessionMirror::Readers {
   explicit Readers(const dds::Participant& p)
-      : scene(p),
-        chunk(p),
+      : participant(p),
+        scene(p),
+        chunk(std::make_unique<dds::Reader<kwsim_VolumeChunk>>(p)),
         edit(p),
         fsm(p),
         status(p),
@@ -40,14 +41,23 @@ struct SessionMirror::Readers {
         waitset(p) {
     waitset.Attach(hand);
     waitset.Attach(scene);
-    waitset.Attach(chunk);
+    waitset.Attach(*chunk);
     waitset.Attach(edit);
     waitset.Attach(fsm);
     waitset.Attach(status);
     waitset.Attach(tool);
   }
+  // A new chunk reader in place of the old one: the writer sends a new
+  // transient-local reader its whole history (every brick's latest chunk).
+  void RenewChunkReader() {
+    auto fresh = std::make_unique<dds::Reader<kwsim_VolumeChunk>>(participant);
+    waitset.Detach(*chunk);
+    chunk = std::move(fresh);
+    waitset.Attach(*chunk);
+  }
+  const dds::Participant& participant;
   dds::Reader<kwsim_Scene> scene;
-  dds::Reader<kwsim_VolumeChunk> chunk;
+  std::unique_ptr<dds::Reader<kwsim_VolumeChunk>> chunk;
   dds::Reader<kwsim_VoxelEdit> edit;
   dds::Reader<kwsim_FsmTransition> fsm;
   dds::Reader<kwsim_ServerStatus> status;
@@ -91,14 +101,16 @@ MirrorChanges SessionMirror::Poll(std::chrono::milliseconds timeout) {
   r.waitset.Wait(timeout);
   // Scene first, so chunks taken in the same poll land in its volume.
   r.scene.TakeEach([&](const kwsim_Scene& s, const dds::SampleInfo&) { OnScene(s, &ch); });
-  r.chunk.TakeEach(
+  r.chunk->TakeEach(
       [&](const kwsim_VolumeChunk& c, const dds::SampleInfo&) {
+        last_chunk_at_ = std::chrono::steady_clock::now();
         OnChunk(c.brick_id, {c.attempt_id, c.edit_seq, c.brick_hash, std::vector<uint8_t>(c.data._buffer, c.data._buffer + c.data._length)},
                 &ch);
       },
       4096);
   r.edit.TakeEach([&](const kwsim_VoxelEdit& e, const dds::SampleInfo&) {
     if (!scene_ || e.attempt_id != scene_->attempt_id) return;
+    last_chunk_at_ = std::chrono::steady_clock::now();  // its chunks are due now: the stall clock starts again
     ++edits_received_;
     removed_bone_m3_ += e.removed_bone_m3;
     pending_edits_.push_back({e.seq, e.volume_hash, std::vector<uint32_t>(e.brick_ids._buffer, e.brick_ids._buffer + e.brick_ids._length)});
@@ -139,7 +151,37 @@ MirrorChanges SessionMirror::Poll(std::chrono::milliseconds timeout) {
   if (ch.hand_moved || ch.scene) ApplyHandPose();
   CheckHash(&ch);
   UpdateLiveness(&ch);
+  MaybeResyncVolume(&ch);
   return ch;
+}
+
+bool VolumeResyncDue(bool bricks_missing, bool server_alive, bool holding,
+                     std::chrono::steady_clock::duration since_last_chunk, std::chrono::steady_clock::duration wait) {
+  return bricks_missing && server_alive && !holding && wait.count() > 0 && since_last_chunk >= wait;
+}
+
+size_t SessionMirror::bricks_missing() const {
+  if (!scene_ || !volume_) return 0;
+  return bricks_received_ >= scene_->stored_bricks ? 0 : scene_->stored_bricks - bricks_received_;
+}
+
+void SessionMirror::MaybeResyncVolume(MirrorChanges* ch) {
+  if (!scene_ || !volume_) return;
+  const auto now = std::chrono::steady_clock::now();
+  // CheckHash has taken every live edit whose bricks are all in: one left
+  // waits for a brick.
+  const bool missing = !volume_complete() || !pending_edits_.empty();
+  if (!missing) {
+    resync_backoff_ = 0;
+    return;
+  }
+  const auto wait = options_.volume_stall_resync * (1 << resync_backoff_);
+  if (!VolumeResyncDue(missing, liveness_ == Liveness::kAlive, readers_->hold, now - last_chunk_at_, wait)) return;
+  readers_->RenewChunkReader();
+  last_chunk_at_ = now;
+  resync_backoff_ = std::min(resync_backoff_ + 1, 5);
+  ++volume_resyncs_;
+  ch->volume_resync = true;
 }
 
 Pose SessionMirror::X_W_hand() const {
@@ -226,6 +268,8 @@ void SessionMirror::OnScene(const kwsim_Scene& s, MirrorChanges* ch) {
     hash_check_ = {};
     edits_received_ = edits_verified_ = 0;
     removed_bone_m3_ = 0.0;
+    last_chunk_at_ = std::chrono::steady_clock::now();
+    resync_backoff_ = 0;
     ch->new_attempt = true;
   } else if (volume_) {
     volume_->set_X_WV(X_WV);
@@ -274,6 +318,9 @@ void SessionMirror::ApplyChunk(uint32_t brick_id, const PendingChunk& chunk, Mir
                   std::to_string(volume_->brick_count()) + ")";
     return;
   }
+  auto& seen = brick_edit_seq_[static_cast<size_t>(id)];
+  // The same brick again (a renewed reader's history, a re-send): nothing changed.
+  if (seen != kNever && seen == chunk.edit_seq && hasher_.brick_hash(id) == chunk.brick_hash) return;
   try {
     volume_->DecodeBrickInto(id, chunk.data);
   } catch (const std::exception& e) {
@@ -288,7 +335,6 @@ void SessionMirror::ApplyChunk(uint32_t brick_id, const PendingChunk& chunk, Mir
                   HexHash(chunk.brick_hash);
   }
   hasher_.Update(id, h);
-  auto& seen = brick_edit_seq_[static_cast<size_t>(id)];
   if (seen == kNever) ++bricks_received_;
   seen = chunk.edit_seq;
   newest_edit_seq_ = std::max(newest_edit_seq_, chunk.edit_seq);
@@ -378,6 +424,15 @@ void SessionMirror::CheckHash(MirrorChanges* ch) {
 
 bool SessionMirror::volume_complete() const {
   return scene_ && volume_ && bricks_received_ >= scene_->stored_bricks;
+}
+
+SessionMirror::Backlog SessionMirror::backlog() const {
+  return {readers_->hold,
+          early_chunks_.size(),
+          pending_edits_.size(),
+          pending_status_.has_value(),
+          readers_->chunk->SamplesLost(),
+          readers_->chunk->SamplesRejected()};
 }
 
 uint64_t SessionMirror::volume_hash() const { return volume_ ? hasher_.Value() : 0; }

@@ -115,15 +115,34 @@ struct MirrorChanges {
   bool volume_verified = false;  // the hash matched the server's just now
   bool volume_mismatch = false;  // the hash differed where it must match
   bool hand_moved = false;       // a valid tracked HandPose: the volume follows it
+  // Bricks were still missing and no VolumeChunk had come for a while: the
+  // chunk reader was made anew to fetch the latched volume again.
+  bool volume_resync = false;
   bool any() const {
     return server_up || server_gone || new_session || new_attempt || scene || !changed_bricks.empty() ||
-           new_transitions > 0 || status || tool_samples > 0 || volume_verified || volume_mismatch || hand_moved;
+           new_transitions > 0 || status || tool_samples > 0 || volume_verified || volume_mismatch || hand_moved ||
+           volume_resync;
   }
 };
 
 struct MirrorOptions {
   size_t recent_tool_samples = 1000;  // how many ToolStates recent_tools() keeps
+  // A reliable reader can still end up short of bricks: Cyclone DDS 0.10.2
+  // was seen (7-12 % packet loss, a reader matched while the server wrote
+  // its volume) to report the reader in sync with a few samples never
+  // delivered. When bricks are missing (the volume incomplete, or a live
+  // edit's bricks not all in) and no VolumeChunk came for this long, the
+  // mirror makes its chunk reader anew: a new transient-local reader is sent
+  // the whole latched volume. The wait doubles after each try (up to 32×).
+  // 0 turns it off.
+  std::chrono::milliseconds volume_stall_resync{2000};
 };
+
+// When the mirror should fetch the latched volume again (see
+// MirrorOptions::volume_stall_resync): bricks are missing, the server is
+// alive and not held for a new session, and no chunk came for `wait`.
+bool VolumeResyncDue(bool bricks_missing, bool server_alive, bool holding,
+                     std::chrono::steady_clock::duration since_last_chunk, std::chrono::steady_clock::duration wait);
 
 class SessionMirror {
  public:
@@ -161,7 +180,23 @@ class SessionMirror {
   uint64_t edits_verified() const { return edits_verified_; }
   double removed_bone_m3() const { return removed_bone_m3_; }
   uint64_t brick_hash_failures() const { return brick_hash_failures_; }  // chunks whose data did not match brick_hash
+  // Times the chunk reader was made anew to fetch missing bricks (MirrorOptions::volume_stall_resync).
+  uint64_t volume_resyncs() const { return volume_resyncs_; }
+  // Bricks the current attempt still lacks (Scene.volume.stored_bricks − bricks_received()).
+  size_t bricks_missing() const;
   const std::string& last_error() const { return last_error_; }
+  // What waits: held for a Scene (after "server gone"), chunks of an attempt
+  // whose Scene has not arrived, live edits whose bricks are still due, and
+  // whether a ServerStatus hash waits for its edit. For diagnostics.
+  struct Backlog {
+    bool holding = false;
+    size_t early_chunks = 0;
+    size_t pending_edits = 0;
+    bool status_pending = false;
+    uint64_t chunks_lost = 0;      // VolumeChunk samples Cyclone reports lost
+    uint64_t chunks_rejected = 0;  // ... and rejected
+  };
+  Backlog backlog() const;
 
   // Every transition of the session (all attempts), in seq order.
   const std::vector<Transition>& transitions() const { return transitions_; }
@@ -208,6 +243,7 @@ class SessionMirror {
   void Compare(uint64_t edit_seq, uint64_t server_hash, MirrorChanges* ch);
   void UpdateLiveness(MirrorChanges* ch);
   void ApplyHandPose();
+  void MaybeResyncVolume(MirrorChanges* ch);
 
   MirrorOptions options_;
   std::unique_ptr<Readers> readers_;
@@ -238,6 +274,9 @@ class SessionMirror {
   uint64_t tool_off_grid_ = 0;
   std::optional<kwsim_ServerStatus> status_;
   std::optional<Pose> hand_pose_;  // newest valid tracked HandPose
+  std::chrono::steady_clock::time_point last_chunk_at_{};  // a chunk or edit taken, a new attempt, or a resync
+  int resync_backoff_ = 0;  // the wait is volume_stall_resync << resync_backoff_
+  uint64_t volume_resyncs_ = 0;
 };
 
 const char* ToString(kwsim_DrillState s);

@@ -194,6 +194,12 @@ int main(int argc, char** argv) {
       const auto& all = mirror->transitions();
       for (size_t i = all.size() - ch.new_transitions; i < all.size(); ++i) PrintTransition(out, all[i]);
     }
+    if (ch.volume_resync) {
+      out.Event({{"event", "volume_resync"}, {"bricks_missing", mirror->bricks_missing()},
+                 {"pending_edits", mirror->backlog().pending_edits}, {"resyncs", mirror->volume_resyncs()}},
+                Fmt("kwsim-observe: %zu bricks still missing and no chunk for a while: fetching the volume again (try %llu)",
+                    mirror->bricks_missing(), static_cast<unsigned long long>(mirror->volume_resyncs())));
+    }
     if (ch.volume_verified || ch.volume_mismatch) {
       const auto& h = mirror->last_hash_check();
       out.Event({{"event", h.matched ? "volume_verified" : "volume_mismatch"},
@@ -231,7 +237,20 @@ int main(int argc, char** argv) {
              {"toolstate_missed", mirror->tool_missed()},
              {"toolstate_off_grid", mirror->tool_off_grid()},
              {"volume_verified", h.done && h.matched},
-             {"volume_hash", HexHash(mirror->volume_hash())}},
+             {"volume_hash", HexHash(mirror->volume_hash())},
+             {"bricks_received", mirror->bricks_received()},
+             {"stored_bricks", mirror->scene() ? mirror->scene()->stored_bricks : 0u},
+             {"newest_edit_seq", mirror->newest_edit_seq()},
+             {"edits_received", mirror->edits_received()},
+             {"edits_verified", mirror->edits_verified()},
+             {"volume_resyncs", mirror->volume_resyncs()},
+             {"backlog",
+              {{"holding", mirror->backlog().holding},
+               {"early_chunks", mirror->backlog().early_chunks},
+               {"pending_edits", mirror->backlog().pending_edits},
+               {"status_pending", mirror->backlog().status_pending},
+               {"chunks_lost", mirror->backlog().chunks_lost},
+               {"chunks_rejected", mirror->backlog().chunks_rejected}}}},
             Fmt("kwsim-observe: %zu transitions (%llu missing), ToolState %llu received, %llu missed, %llu off the "
                 "tick grid; volume %s",
                 mirror->transitions().size(), static_cast<unsigned long long>(mirror->transition_gaps()),

@@ -216,6 +216,18 @@ class Reader {
     Check(dds_get_liveliness_changed_status(reader_.get(), &st), "dds_get_liveliness_changed_status", topic_.name());
     return static_cast<int>(st.alive_count);
   }
+  // Samples the middleware reports lost (a reliable writer gave up on them:
+  // a GAP) and rejected (resource limits) for this reader, since creation.
+  uint64_t SamplesLost() const {
+    dds_sample_lost_status_t st{};
+    Check(dds_get_sample_lost_status(reader_.get(), &st), "dds_get_sample_lost_status", topic_.name());
+    return st.total_count;
+  }
+  uint64_t SamplesRejected() const {
+    dds_sample_rejected_status_t st{};
+    Check(dds_get_sample_rejected_status(reader_.get(), &st), "dds_get_sample_rejected_status", topic_.name());
+    return st.total_count;
+  }
   const std::string& topic_name() const { return topic_.name(); }
   // The waitset's trigger condition, to attach to a shared waitset.
   dds_entity_t condition() const { return condition_.get(); }
@@ -246,6 +258,10 @@ class WaitSet {
     Check(dds_waitset_wait(waitset_.get(), nullptr, 0, timeout.count()), "dds_waitset_wait", "WaitSet");
     bool woken = false;
     dds_take_guardcondition(guard_.get(), &woken);
+  }
+  template <typename R>
+  void Detach(const R& reader) {
+    Check(dds_waitset_detach(waitset_.get(), reader.condition()), "dds_waitset_detach", reader.topic_name());
   }
   // Any thread: makes the current or next Wait return.
   void Wake() { dds_set_guardcondition(guard_.get(), true); }

@@ -246,6 +246,7 @@ struct RunFigures {
   bool realtime = false;         // the servo got SCHED_FIFO
   size_t transitions = 0, late_transitions = 0;
   uint64_t nft_dropped = 0;      // loss: datagrams nftables dropped
+  uint64_t observer_resyncs = 0, late_resyncs = 0;  // volume fetched again (SessionMirror) by each observer
   double wall_s = 0;
 };
 
@@ -358,13 +359,8 @@ RunFigures NetnsLab::RunLab(Fault fault, double duration_s) {
   EXPECT_EQ(rec_srv->Wait(30s), 0) << rec_srv->output();
   EXPECT_EQ(rec_cli->Wait(30s), 0) << rec_cli->output();
   EXPECT_EQ(display->Wait(30s), 0) << "kwsim-display on the display PC";
-  // Under loss the X-ray client once (1 run in 9) never completed its volume
-  // within the run, so the GUI's shot got no image: the open bug below,
-  // printed, not asserted under loss; the other runs assert the shot.
   const int gui_rc = gui->Wait(30s);
-  if (fault != Fault::kLoss) {
-    EXPECT_EQ(gui_rc, 0) << gui->output();
-  }
+  EXPECT_EQ(gui_rc, 0) << gui->output();
   // The server has exited: the observers say so, then exit on SIGINT.
   std::this_thread::sleep_for(1s);
   for (Subprocess* p : {obs_cli.get(), obs_late.get(), xray.get()}) p->Kill(SIGINT);
@@ -397,9 +393,7 @@ RunFigures NetnsLab::RunLab(Fault fault, double duration_s) {
   EXPECT_TRUE(std::filesystem::is_regular_file(shot) && std::filesystem::file_size(shot) > 1000) << shot;
   // The GUI's shot came back as an image through the X-ray client.
   f.xray_image = xray->output().find("kwsim-xray: image") != std::string::npos;
-  if (fault != Fault::kLoss) {
-    EXPECT_TRUE(f.xray_image) << xray->output();
-  }
+  EXPECT_TRUE(f.xray_image) << xray->output();
   if (!f.xray_image) std::printf("[lab] %s: NO X-ray image for the GUI's shot (gui exit %d)\n", Name(fault), gui_rc);
   // The observers: the whole transition history (the late one from the
   // transient-local history), the volume hash equal to the server's.
@@ -411,17 +405,13 @@ RunFigures NetnsLab::RunLab(Fault fault, double duration_s) {
     if (!exit) continue;
     EXPECT_EQ((*exit)["transitions"].get<size_t>(), f.transitions) << (late ? "instructor" : "display PC");
     EXPECT_EQ((*exit)["transition_gaps"].get<uint64_t>(), 0u);
-    // OPEN BUG: under 7 % loss into the display PC its session mirrors
-    // (observer, X-ray) sometimes never complete the volume within the run,
-    // though that PC's recorder gets every VolumeChunk; printed, not
-    // asserted there until it is found. Every other run and host asserts it.
-    const bool verified = (*exit)["volume_verified"] == true && (*exit)["volume_hash"] == server_hash;
-    if (fault == Fault::kLoss && !late) {
-      if (!verified) std::printf("[lab] %s: the display PC's observer did NOT verify the volume (open bug)\n", Name(fault));
-    } else {
-      EXPECT_EQ((*exit)["volume_verified"], true) << p->output();
-      EXPECT_EQ((*exit)["volume_hash"], server_hash) << (late ? "instructor" : "display PC");
-    }
+    EXPECT_EQ((*exit)["volume_verified"], true) << p->output();
+    EXPECT_EQ((*exit)["volume_hash"], server_hash) << (late ? "instructor" : "display PC");
+    EXPECT_EQ((*exit)["bricks_received"], (*exit)["stored_bricks"]) << (late ? "instructor" : "display PC");
+    // A mirror left short of bricks fetches the volume again (SessionMirror);
+    // with the deploy profile's delivery-queue and re-order limits it should
+    // not need to (at most once per run, asserted below).
+    (late ? f.late_resyncs : f.observer_resyncs) = (*exit)["volume_resyncs"].get<uint64_t>();
     EXPECT_GE(CountEvents(ev, "scene"), 1u);
     if (late) f.late_transitions = CountEvents(ev, "transition");
   }
@@ -488,9 +478,7 @@ RunFigures NetnsLab::RunLab(Fault fault, double duration_s) {
   }
   EXPECT_GT(f.samples["kwsim/VolumeChunk"].second, 100u) << "the volume crossed the switch";
   EXPECT_GT(f.samples["kwsim/VoxelEdit"].second, 0u) << "bone was cut during the run (" << Name(fault) << ")";
-  if (fault != Fault::kLoss) {
-    EXPECT_GE(f.samples["kwsim/XrayImage"].second, 1u);
-  }
+  EXPECT_GE(f.samples["kwsim/XrayImage"].second, 1u);
   EXPECT_GE(f.samples["kwsim/CommandReply"].second, 1u);
   return f;
 }
@@ -529,6 +517,8 @@ TEST_F(NetnsLab, ThreeHostsOnASwitchGetEverythingThroughALinkCutAndPacketLoss) {
   row("ToolState seq gap s", "%.3f", base.largest_seq_gap_s, cut.largest_seq_gap_s, loss.largest_seq_gap_s);
   row("reliable samples lost", "%.0f", base.reliable_lost, cut.reliable_lost, loss.reliable_lost);
   row("transitions (late obs.)", "%.0f", base.late_transitions, cut.late_transitions, loss.late_transitions);
+  row("volume re-fetches (obs.)", "%.0f", base.observer_resyncs + base.late_resyncs,
+      cut.observer_resyncs + cut.late_resyncs, loss.observer_resyncs + loss.late_resyncs);
   row("servo period p99 us", "%.1f", base.period_p99_us, cut.period_p99_us, loss.period_p99_us);
   row("servo compute p99 us", "%.1f", base.compute_p99_us, cut.compute_p99_us, loss.compute_p99_us);
   row("servo overruns", "%.0f", base.overruns, cut.overruns, loss.overruns);
@@ -567,6 +557,12 @@ TEST_F(NetnsLab, ThreeHostsOnASwitchGetEverythingThroughALinkCutAndPacketLoss) {
   EXPECT_GT(loss.tool_fraction, 1.0 - 2.0 * kLossPercent / 100.0);
   EXPECT_LT(loss.tool_fraction, 1.0 - 0.3 * kLossPercent / 100.0);
   EXPECT_EQ(base.reliable_lost + cut.reliable_lost + loss.reliable_lost, 0u);
+  // A re-fetch is the mirror's repair for a middleware that left it short;
+  // more than one per observer and run would be a fault of its own.
+  for (const RunFigures* r : {&base, &cut, &loss}) {
+    EXPECT_LE(r->observer_resyncs, 1u) << Name(r->fault);
+    EXPECT_LE(r->late_resyncs, 1u) << Name(r->fault);
+  }
   // The servo on the haptic PC does not feel the network: period p99 with
   // loss or a cut within 3x of the undisturbed run's, or under half a tick
   // (on 2 cores shared with two GL clients the p99 is set by the scheduler,
