@@ -24,7 +24,7 @@ PACKAGES=(
   build-essential cmake pkg-config git
   cyclonedds-dev cyclonedds-tools
   libbullet-dev libeigen3-dev libopencv-dev libzstd-dev libgdcm-dev libgdcm-tools
-  libnifti2-dev libassimp-dev libopencv-contrib-dev python3-nibabel
+  libnifti2-dev libassimp-dev libopencv-contrib-dev python3-nibabel zlib1g-dev
   plastimatch
   libglfw3-dev libimgui-dev libstb-dev fonts-dejavu-core xvfb xauth x11-utils
   nlohmann-json3-dev libcli11-dev

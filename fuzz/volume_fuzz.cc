@@ -3,7 +3,8 @@
 // starts with "NRRD", MetaImage otherwise. Everything after a line
 // "KWSIM-FUZZ-DATA-FILE" becomes data.raw beside it (detached data; the
 // header names it), the rest is the header file (.nhdr / .mhd); without the
-// marker the file is .nrrd / .mha (attached or LOCAL data).
+// marker the file is .nrrd / .mha (attached or LOCAL data). An input that
+// starts like a NIfTI header (sizeof_hdr 348 or 540) is written as in.nii.
 // Bad input must throw std::runtime_error naming the file; a volume read
 // must survive WriteMetaImage (native encoding) and ReadMetaImage unchanged.
 #include <cmath>
@@ -58,8 +59,10 @@ Outcome FuzzVolume(std::span<const uint8_t> data) {
   const bool detached = marker != std::string_view::npos;
   const std::string_view header = detached ? in.substr(0, marker + 1) : in;
   const bool nrrd = in.substr(0, 4) == "NRRD";
+  // NIfTI-1/-2 (sizeof_hdr 348 or 540, little-endian): one .nii file.
+  const bool nifti = in.substr(0, 4) == std::string_view("\x5c\x01\0\0", 4) || in.substr(0, 4) == std::string_view("\x1c\x02\0\0", 4);
   const auto& dir = ScratchDir();
-  const auto path = dir / (nrrd ? (detached ? "in.nhdr" : "in.nrrd") : (detached ? "in.mhd" : "in.mha"));
+  const auto path = dir / (nifti ? "in.nii" : nrrd ? (detached ? "in.nhdr" : "in.nrrd") : (detached ? "in.mhd" : "in.mha"));
   std::error_code ec;
   std::filesystem::remove(dir / "data.raw", ec);  // nothing left over from the last input
   WriteScratchFile(path, header);

@@ -53,7 +53,7 @@ function(kwsim_add_test name)
   endif()
 endfunction()
 
-foreach(dir common/math common/rt common/config common/volume common/dds common/validate common/io
+foreach(dir common/math common/rt common/config common/volume common/mesh common/dds common/validate common/io
             server/physics server/contact server/device server/sim server/app server/calibrate client interop docs faults lab fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt AND NOT "${dir}" IN_LIST KWSIM_SKIP)
     add_subdirectory(${dir})

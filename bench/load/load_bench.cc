@@ -348,6 +348,7 @@ struct Settings {
   int displays = 2;
   int lp_threads = 1;
   double fluoro_rate_hz = 15;
+  double spin_us = -1;  // < 0: the server's default
   int client_nice = rt::kClientNice;
   std::string display;  // X display for the displays
 };
@@ -443,10 +444,11 @@ PhaseResult RunPhase(bool loaded, const Settings& st, const fs::path& dir) {
     // The server after its clients: they are matched when it writes the
     // volume, so they get it live rather than as late joiners catching up
     // from the writer's history (which stalls for seconds here).
-    server = Spawn("server",
-                   {bin + "kwsim-server", "--scenario", "default", "--device", "sim", "--clock", "realtime", "--duration",
-                    std::to_string(st.seconds), "--toolstate-rate", "1000", "--wait-for-start", "--summary-json", summary},
-                   dir);
+    std::vector<std::string> server_args{bin + "kwsim-server", "--scenario", "default", "--device", "sim", "--clock",
+                                         "realtime", "--duration", std::to_string(st.seconds), "--toolstate-rate",
+                                         "1000", "--wait-for-start", "--summary-json", summary};
+    if (st.spin_us >= 0) server_args.insert(server_args.end(), {"--spin-us", std::to_string(st.spin_us)});
+    server = Spawn("server", server_args, dir);
 
     // Up: the server waits for START_SESSION (it rejects one that comes while
     // it still writes its volume at start-up), every subscriber matched, the
@@ -620,6 +622,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 64));
   app.add_option("--fluoro-rate", st.fluoro_rate_hz, "the X-ray client's fluoroscopy rate, images/s (default 15)")
       ->check(CLI::Range(1.0, 30.0));
+  app.add_option("--spin-us", st.spin_us, "the server's --spin-us (default: the server's own)");
   app.add_flag("--keep", keep, "keep the run folder (logs, summaries, the recording)");
   app.add_option("--subscriber", sub_seconds, "internal: run as a subscriber process for at most S seconds");
   app.add_option("--sub-nice", st.client_nice, "internal: the subscriber's nice value")->check(CLI::Range(0, 19));

@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <thread>
@@ -96,6 +97,14 @@ int main(int argc, char** argv) {
   select->add_option("wire_id", wire_id, "catalogue id")->required()->check(CLI::Range(1, 65535));
   auto* align = app.add_subcommand("align-wire", "#6: align with a wire left in the bone");
   align->add_option("--instance", instance, "placed wire instance (default 0: the last discarded)")->check(CLI::Range(0, 65535));
+  std::string export_path;
+  bool export_density = false, export_raw = false;
+  auto* exp = app.add_subcommand("export", "write the drilled volume (NRRD/MetaImage, labels beside it) on the server's machine");
+  exp->add_option("path", export_path,
+                  "file (.nrrd, .nhdr, .mha, .mhd) or existing directory; relative: against this command's working "
+                  "directory; omitted: the server's --export-dir");
+  exp->add_flag("--density", export_density, "float density in g/cc instead of HU (short)");
+  exp->add_flag("--raw", export_raw, "uncompressed data instead of gzip/zlib");
   CLI11_PARSE(app, argc, argv);
 
   const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000));
@@ -112,6 +121,25 @@ int main(int argc, char** argv) {
     if (*set) return Report(cc.Send(client::CommandClient::SetParameter(name, value), timeout), "set");
     if (*select) return Report(cc.Send(client::CommandClient::SelectWire(static_cast<uint16_t>(wire_id)), timeout), "select-wire");
     if (*align) return Report(cc.Send(client::CommandClient::AlignWire(static_cast<uint16_t>(instance)), timeout), "align-wire");
+    if (*exp) {
+      kwsim_Command c{};
+      c.kind = kwsim_COMMAND_EXPORT_VOLUME;
+      std::string path = export_path;
+      // The server resolves relative paths against its own directory: make
+      // this one absolute (the server usually runs on this machine).
+      if (!path.empty() && std::filesystem::path(path).is_relative())
+        path = (std::filesystem::current_path() / path).lexically_normal().string();
+      if (path.size() >= sizeof c.text) {
+        std::fprintf(stderr, "kwsim-command: export: path of %zu characters, at most %zu\n", path.size(), sizeof c.text - 1);
+        return 2;
+      }
+      std::snprintf(c.text, sizeof c.text, "%s", path.c_str());
+      c.value = (export_density ? 1.0 : 0.0) + (export_raw ? 2.0 : 0.0);
+      const client::CommandOutcome out = cc.Send(c, timeout);
+      const int status = Report(out, "export");
+      if (status == 0) std::printf("kwsim-command: export: %s\n", out.reply->reason.c_str());
+      return status;
+    }
 
     // X-ray: the Command is volatile, so wait for the X-ray clients' readers too.
     dds::Reader<kwsim_XrayImage> images(p);

@@ -10,7 +10,7 @@ target_link_libraries(kwsim_display_surfaces PUBLIC kwsim_volume PRIVATE kwsim_w
 # overlay and the program's loop; kwsim-display: the program.
 add_library(kwsim_display_view STATIC camera.cc stereo.cc scene.cc)
 target_include_directories(kwsim_display_view PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(kwsim_display_view PUBLIC kwsim_client_core kwsim_math PRIVATE kwsim_warnings)
+target_link_libraries(kwsim_display_view PUBLIC kwsim_client_core kwsim_math kwsim_mesh PRIVATE kwsim_warnings)
 add_library(kwsim_display_gl STATIC renderer.cc overlay.cc app.cc)
 target_link_libraries(kwsim_display_gl PUBLIC kwsim_display_view kwsim_display_surfaces kwsim_client_gl kwsim_imgui
                       nlohmann_json::nlohmann_json Threads::Threads PRIVATE kwsim_warnings)

@@ -276,9 +276,13 @@ int RunDisplay(const DisplayOptions& o) {
   {
     std::unique_ptr<Renderer> renderer;
     std::unique_ptr<Overlay> overlay;
+    FileMeshIds file_mesh_ids;
     try {
       renderer = std::make_unique<Renderer>();
       if (!o.hide.overlay) overlay = std::make_unique<Overlay>(handle);
+      if (o.file_meshes.driller) file_mesh_ids.driller = renderer->AddMesh(*o.file_meshes.driller);
+      if (o.file_meshes.skin) file_mesh_ids.skin = renderer->AddMesh(*o.file_meshes.skin);
+      for (const auto& b : o.file_meshes.bones) file_mesh_ids.bones.push_back(renderer->AddMesh(b));
     } catch (const std::exception& e) {
       std::fprintf(stderr, "kwsim-display: %s\n", e.what());
       return 1;
@@ -397,7 +401,7 @@ int RunDisplay(const DisplayOptions& o) {
         }
         if (!out_fb) out_fb = std::make_unique<gl::Framebuffer>(W, H);
         out_fb->Resize(W, H);
-        const DrawList list = BuildDrawList(snap, o.hide);
+        const DrawList list = BuildDrawList(snap, o.hide, file_mesh_ids);
         if (overlay) {
           FrameFigures ff{last_frame_ms, renderer->chunks_uploaded(), ToString(o.stereo.mode), camera_name.c_str()};
           overlay->Build(OverlayLines(snap, ff), eyes[0].width_px, eyes[0].height_px);

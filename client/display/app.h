@@ -72,6 +72,8 @@ struct DisplayOptions {
   double wait_s = 30.0;
   bool verbose = false;
   std::string stats_json;
+  // --meshes: meshes from files (scene.h FileMeshes), loaded before the window opens.
+  FileMeshes file_meshes;
 };
 
 // The explicit camera of `o` (eye and target given), with its up resolved.

@@ -52,6 +52,9 @@ int main(int argc, char** argv) {
   app.add_option("--dds-config", o.dds_config, "Cyclone DDS XML config (default: KWSIM_DDS_CONFIG, else loopback)");
   app.add_flag("--verbose", o.verbose, "a status line per second on stderr (frame time, chunks uploaded)");
   app.add_option("--stats-json", o.stats_json, "write frame and re-mesh figures here at exit");
+  std::string meshes;
+  app.add_option("--meshes", meshes,
+                 "draw the skin, bones and driller of this scenario file's \"meshes\" block (STL/OBJ/PLY files)");
   app.add_option("--nice", nice, "scheduling nice value, 0-19 (default 10: yield to a servo on this PC)")->check(CLI::Range(0, 19));
   try {
     app.parse(argc, argv);
@@ -88,6 +91,14 @@ int main(int argc, char** argv) {
   } catch (const std::invalid_argument& e) {
     std::fprintf(stderr, "kwsim-display: %s\n", e.what());
     return 2;
+  }
+  if (!meshes.empty()) {
+    try {
+      o.file_meshes = LoadFileMeshes(meshes);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "kwsim-display: --meshes %s: %s\n", meshes.c_str(), e.what());
+      return 2;
+    }
   }
   if (list_monitors) {
     try {

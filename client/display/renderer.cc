@@ -190,6 +190,7 @@ Renderer::~Renderer() {
   ClearChunks();
   FreeMesh(&cylinder_);
   FreeMesh(&box_);
+  for (GpuMesh& m : file_meshes_) FreeMesh(&m);
   glDeleteBuffers(1, &flat_vbo_);
   glDeleteVertexArrays(1, &flat_vao_);
   glDeleteVertexArrays(1, &empty_vao_);
@@ -224,6 +225,28 @@ void Renderer::FreeMesh(GpuMesh* m) {
   if (m->vbo) glDeleteBuffers(1, &m->vbo);
   if (m->vao) glDeleteVertexArrays(1, &m->vao);
   *m = {};
+}
+
+int Renderer::AddMesh(const mesh::TriangleMesh& mesh) {
+  const size_t n = mesh.vertices_m.size();
+  std::vector<Vec3> normals = mesh.normals;
+  if (normals.size() != n) {
+    normals.assign(n, Vec3::Zero());
+    for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+      const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
+      const Vec3 face = (mesh.vertices_m[b] - mesh.vertices_m[a]).cross(mesh.vertices_m[c] - mesh.vertices_m[a]);
+      for (uint32_t i : {a, b, c}) normals[i] += face;  // |face| = twice the area: area-weighted
+    }
+  }
+  std::vector<float> v;
+  v.reserve(6 * n);
+  for (size_t i = 0; i < n; ++i) {
+    const Vec3 nrm = normals[i].norm() > 0 ? Vec3(normals[i].normalized()) : Vec3::UnitZ();
+    for (int k = 0; k < 3; ++k) v.push_back(static_cast<float>(mesh.vertices_m[i][k]));
+    for (int k = 0; k < 3; ++k) v.push_back(static_cast<float>(nrm[k]));
+  }
+  file_meshes_.push_back(MakeMesh(v.data(), v.size(), mesh.indices.data(), mesh.indices.size()));
+  return static_cast<int>(file_meshes_.size()) - 1;
 }
 
 void Renderer::ClearChunks() {
@@ -330,6 +353,13 @@ void Renderer::DrawEye(const EyeView* eye, const DrawList& list, const HideFlags
     DrawMesh(cylinder_, PoseMatrix(X, scale), NormalMatrix(X, scale), c.colour, 1.0f);
   }
   for (const Box& b : list.boxes) DrawMesh(box_, PoseMatrix(b.X_W, b.half_extents_m), NormalMatrix(b.X_W, b.half_extents_m), b.colour, 1.0f);
+  auto draw_file_meshes = [&](bool translucent) {
+    for (const MeshPlacement& m : list.meshes)
+      if (m.id >= 0 && static_cast<size_t>(m.id) < file_meshes_.size() && (m.alpha < 1.0f) == translucent)
+        DrawMesh(file_meshes_[static_cast<size_t>(m.id)], PoseMatrix(m.X_W, Vec3::Ones()), NormalMatrix(m.X_W, Vec3::Ones()),
+                 m.colour, m.alpha);
+  };
+  draw_file_meshes(false);
 
   if (list.volume && !hide.skin) {
     glEnable(GL_BLEND);
@@ -344,6 +374,18 @@ void Renderer::DrawEye(const EyeView* eye, const DrawList& list, const HideFlags
     glDepthMask(GL_TRUE);
     glDisable(GL_BLEND);
   }
+  // Translucent file meshes (a skin from --meshes), as the skin: far side first.
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  glDepthMask(GL_FALSE);
+  glEnable(GL_CULL_FACE);
+  glCullFace(GL_FRONT);
+  draw_file_meshes(true);
+  glCullFace(GL_BACK);
+  draw_file_meshes(true);
+  glDisable(GL_CULL_FACE);
+  glDepthMask(GL_TRUE);
+  glDisable(GL_BLEND);
 
   if (list.plan) {
     glDisable(GL_DEPTH_TEST);

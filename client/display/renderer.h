@@ -47,6 +47,9 @@ class Renderer {
   uint64_t chunks_uploaded() const { return uploads_; }
   size_t chunks_held() const;
   std::array<size_t, kSurfaceCount> triangles() const;  // per Surface, as held now
+  // Uploads a mesh from a file (FileMeshes) for DrawList::meshes; returns
+  // its id. Vertex normals are the file's, else area-weighted face normals.
+  int AddMesh(const mesh::TriangleMesh& mesh);
 
   // One eye into the bound framebuffer (its viewport already set to the
   // eye's size). Without a camera (nothing to look at yet) it only clears.
@@ -81,6 +84,7 @@ class Renderer {
   GLuint empty_vao_ = 0;
   GLuint flat_vao_ = 0, flat_vbo_ = 0;
   GpuMesh cylinder_, box_;
+  std::vector<GpuMesh> file_meshes_;
   std::array<std::map<int32_t, GpuMesh>, kSurfaceCount> chunks_;
   uint64_t uploads_ = 0;
 };

@@ -1,7 +1,11 @@
 #include "client/display/scene.h"
 
 #include <cmath>
+#include <filesystem>
 #include <stdexcept>
+
+#include "common/config/json_reader.h"
+#include "common/mesh/mesh_spec.h"
 
 namespace kwsim::display {
 namespace {
@@ -61,14 +65,32 @@ std::optional<Cylinder> WireInChuck(const client::SceneInfo& scene, const kwsim_
   return Cylinder{tip - tool.wire_free_length_m * axis, tip, 0.5 * diameter_m, kPalette.wire};
 }
 
-DrawList BuildDrawList(const MirrorSnapshot& s, const HideFlags& hide) {
+FileMeshes LoadFileMeshes(const std::string& path) {
+  const nlohmann::json doc = config::ParseJsonText(config::ReadTextFile(path), path);
+  const config::JsonReader root(doc, path);
+  const mesh::MeshSet set = mesh::ReadMeshSet(root.Required("meshes"), std::filesystem::path(path).parent_path().string());
+  FileMeshes out;
+  if (set.driller) out.driller = mesh::LoadPlacedMesh(*set.driller);
+  if (set.skin) out.skin = mesh::LoadPlacedMesh(*set.skin);
+  for (const auto& b : set.bones) out.bones.push_back(mesh::LoadPlacedMesh(b));
+  if (!out.driller && !out.skin && out.bones.empty())
+    root.Required("meshes").Fail("names no mesh (expected driller, skin or bones)", false);
+  return out;
+}
+
+DrawList BuildDrawList(const MirrorSnapshot& s, const HideFlags& hide, const FileMeshIds& files) {
   DrawList d;
   if (!s.scene) return d;
   const client::SceneInfo& scene = *s.scene;
   d.volume = s.surfaces_built;
   d.X_WV = s.X_WV;
+  for (int id : files.bones) d.meshes.push_back({id, s.X_W_hand, kPalette.bone, 1.0f});
+  if (files.skin >= 0 && !hide.skin) d.meshes.push_back({files.skin, s.X_W_hand, kPalette.skin, kPalette.skin_alpha});
   if (!hide.tool && s.tool) {
-    AppendDriller(FromIdl(s.tool->driller_pose), &d.cylinders, &d.boxes);
+    if (files.driller >= 0)
+      d.meshes.push_back({files.driller, FromIdl(s.tool->driller_pose), kPalette.driller_body, 1.0f});
+    else
+      AppendDriller(FromIdl(s.tool->driller_pose), &d.cylinders, &d.boxes);
     if (auto wire = WireInChuck(scene, *s.tool)) d.cylinders.push_back(*wire);
   }
   if (!hide.wires)

@@ -17,6 +17,7 @@
 
 #include "client/core/session_mirror.h"
 #include "common/math/spatial.h"
+#include "common/mesh/mesh_io.h"
 #include "kwsim.h"
 
 namespace kwsim::display {
@@ -89,11 +90,21 @@ struct Box {
   Rgb colour;
 };
 
+// A mesh from a file (FileMeshes), uploaded once (Renderer::AddMesh), placed
+// per frame; alpha < 1 is drawn with the translucent skin.
+struct MeshPlacement {
+  int id = -1;
+  Pose X_W;
+  Rgb colour;
+  float alpha = 1.0f;
+};
+
 struct DrawList {
   bool volume = false;  // draw the surfaces, placed at X_WV
   Pose X_WV;
   std::vector<Cylinder> cylinders;  // wires, driller parts
   std::vector<Box> boxes;           // the driller's grip
+  std::vector<MeshPlacement> meshes;  // from files (--meshes)
   bool plan = false;
   Vec3 entry_W = Vec3::Zero(), target_W = Vec3::Zero();
 };
@@ -108,6 +119,27 @@ void AppendDriller(const Pose& X_W_driller, std::vector<Cylinder>* cylinders, st
 // catalogue diameter of ToolState.wire_id (none without a mounted wire).
 std::optional<Cylinder> WireInChuck(const client::SceneInfo& scene, const kwsim_ToolState& tool);
 
-DrawList BuildDrawList(const MirrorSnapshot& s, const HideFlags& hide);
+// ---- Meshes from files (kwsim-display --meshes FILE, issue 13 item 2) ----
+// The "meshes" block of a scenario file (common/mesh/mesh_spec.h), the same
+// file the server reads: the Scene topic has no field for mesh files, and a
+// path on the server's machine means nothing on the display's, so the
+// display is given the file itself. Units, axes and pose are applied at
+// load: the skin and bones in the hand frame H (drawn at the hand's pose
+// now), the driller in the driller frame D (drawn at ToolState.driller_pose
+// instead of the procedural driller).
+struct FileMeshes {
+  std::optional<mesh::TriangleMesh> driller, skin;
+  std::vector<mesh::TriangleMesh> bones;
+};
+// Throws std::invalid_argument (the document: file, JSON path) or
+// std::runtime_error (a mesh file: its path and fault).
+FileMeshes LoadFileMeshes(const std::string& path);
+// Where the renderer holds them (-1: none).
+struct FileMeshIds {
+  int driller = -1, skin = -1;
+  std::vector<int> bones;
+};
+
+DrawList BuildDrawList(const MirrorSnapshot& s, const HideFlags& hide, const FileMeshIds& files = {});
 
 }  // namespace kwsim::display

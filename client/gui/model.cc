@@ -30,6 +30,7 @@ const char* KindName(kwsim_CommandKind k) {
     case kwsim_COMMAND_SET_PARAMETER: return "SET_PARAMETER";
     case kwsim_COMMAND_FLUORO_PEDAL: return "FLUORO_PEDAL";
     case kwsim_COMMAND_START_SESSION: return "START_SESSION";
+    case kwsim_COMMAND_EXPORT_VOLUME: return "EXPORT_VOLUME";
   }
   return "?";
 }

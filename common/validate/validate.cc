@@ -122,6 +122,12 @@ ValidationError ValidateCommand(const kwsim_Command& c) {
     }
     case kwsim_COMMAND_RESET:
       return std::nullopt;
+    case kwsim_COMMAND_EXPORT_VOLUME:
+      // value: bit 0 density (else HU), bit 1 uncompressed; the path is
+      // checked by the server, which knows its file system.
+      if (!(c.value == 0.0 || c.value == 1.0 || c.value == 2.0 || c.value == 3.0))
+        return "Command.value: " + Str(c.value) + " for EXPORT_VOLUME, expected 0 (HU), 1 (density), +2 uncompressed";
+      return std::nullopt;
     case kwsim_COMMAND_LOAD_SCENARIO:
       if (c.text[0] == '\0') return std::string("Command.text: empty, expected a scenario path or 'default'");
       return std::nullopt;

@@ -1,5 +1,7 @@
 #include "common/volume/volume_io.h"
 
+#include <zlib.h>
+
 #include <algorithm>
 #include <array>
 #include <charconv>
@@ -15,11 +17,34 @@
 #include <string_view>
 #include <vector>
 
+#include "common/volume/ct_source.h"
+
 namespace kwsim::volume {
 namespace fs = std::filesystem;
+
+namespace detail {
+
+void Fail(const fs::path& file, int line, std::string_view field, std::string_view value, std::string_view why) {
+  std::string msg = file.string();
+  if (line > 0) msg += ":" + std::to_string(line);
+  msg += ": " + std::string(field);
+  msg += " = '" + std::string(value) + "': " + std::string(why);
+  throw std::runtime_error(msg);
+}
+
+void CheckSourceDims(const fs::path& file, std::string_view field, int64_t nx, int64_t ny, int64_t nz) {
+  const std::string v = std::to_string(nx) + " " + std::to_string(ny) + " " + std::to_string(nz);
+  for (const int64_t n : {nx, ny, nz})
+    if (n < 1 || n > kMaxDim) Fail(file, 0, field, v, "each size must be in [1, 16384]");
+  if (nx * ny * nz > kMaxSourceVoxels) Fail(file, 0, field, v, "more than 2^30 voxels (the import bound)");
+}
+
+}  // namespace detail
+
 namespace {
 
-constexpr int kMaxDim = 16384;
+using detail::Fail;
+using detail::kMaxDim;
 constexpr const char* kNativeTag = "Label4Density12";
 
 enum class Elem { kInt16, kUint16, kFloat32, kUint8 };
@@ -51,16 +76,9 @@ struct Header {
   int64_t byte_skip = 0;       // detached: bytes to skip, −1 = data ends the file
   int64_t line_skip = 0;       // detached (NRRD): lines to skip first
   std::string data_field;      // for size errors
+  bool gzip = false;           // NRRD encoding: gzip
+  int encoding_line = 0;
 };
-
-[[noreturn]] void Fail(const fs::path& file, int line, std::string_view field, std::string_view value,
-                       std::string_view why) {
-  std::string msg = file.string();
-  if (line > 0) msg += ":" + std::to_string(line);
-  msg += ": " + std::string(field);
-  msg += " = '" + std::string(value) + "': " + std::string(why);
-  throw std::runtime_error(msg);
-}
 
 std::string_view Trim(std::string_view s) {
   const auto b = s.find_first_not_of(" \t\r\n");
@@ -352,7 +370,23 @@ Header ParseNrrd(const fs::path& path, const std::string& text) {
     Fail(path, type.line, "type", type.value, "unsupported type (short, ushort, float, uchar)");
   }
   const Field& enc = need("encoding");
-  if (Lower(enc.value) != "raw") Fail(path, enc.line, "encoding", enc.value, "only raw encoding is supported");
+  const std::string e = Lower(enc.value);
+  if (e == "gzip" || e == "gz") {
+    h.gzip = true;
+    h.encoding_line = enc.line;
+  } else if (e != "raw") {
+    Fail(path, enc.line, "encoding", enc.value, "only raw and gzip encodings are supported");
+  }
+  // Our world is LPS; a RAS file's x and y are negated below.
+  bool ras = false;
+  if (const Field* x = Find(f, {"space"})) {
+    const std::string sp = Lower(x->value);
+    if (sp == "right-anterior-superior" || sp == "ras") {
+      ras = true;
+    } else if (sp != "left-posterior-superior" && sp != "lps") {
+      Fail(path, x->line, "space", x->value, "only left-posterior-superior or right-anterior-superior are supported");
+    }
+  }
   if (ElemSize(h.elem) > 1) {
     const Field& en = need("endian");
     if (Lower(en.value) != "little") Fail(path, en.line, "endian", en.value, "only little-endian data is supported");
@@ -377,6 +411,11 @@ Header ParseNrrd(const fs::path& path, const std::string& text) {
   if (const Field* x = Find(f, {"space origin"})) {
     h.origin_mm = ParseNrrdVector(h, *x, "space origin", Trim(x->value));
   }
+  if (ras) {
+    const Mat3 flip = Vec3(-1, -1, 1).asDiagonal();
+    h.origin_mm = flip * h.origin_mm;
+    h.dirs = flip * h.dirs;
+  }
   if (const Field* x = Find(f, {"space units"})) {
     const auto toks = Tokens(x->value);
     bool ok = toks.size() == 3;
@@ -398,6 +437,7 @@ Header ParseNrrd(const fs::path& path, const std::string& text) {
   if (const Field* x = Find(f, {"byte skip"})) {
     int64_t v = 0;
     if (!ParseInt(x->value, &v) || v < -1) Fail(path, x->line, "byte skip", x->value, "must be an integer >= -1");
+    if (h.gzip && v != 0) Fail(path, x->line, "byte skip", x->value, "not supported with gzip encoding");
     h.byte_skip = v;
   }
   if (const Field* x = Find(f, {"line skip"})) {
@@ -410,12 +450,79 @@ Header ParseNrrd(const fs::path& path, const std::string& text) {
 
 // ---- Data and conversion -------------------------------------------------------
 
-// The element bytes, exactly dims·size of them.
+// gzip (or zlib) stream → exactly `expected` bytes. The output grows with
+// what is really inflated (doubling from 1 MiB), never to what a header
+// merely claims: a few bytes claiming a gigabyte cost about 1 MiB.
+std::string Inflate(const Header& h, std::string_view in, size_t expected, const std::string& where) {
+  constexpr size_t kStep = size_t{64} << 20;
+  std::string out;
+  z_stream z{};
+  if (inflateInit2(&z, 15 + 32) != Z_OK) Fail(h.file, h.encoding_line, "encoding", "gzip", "zlib init failed");
+  size_t in_used = 0, produced = 0;
+  int rc = Z_OK;
+  unsigned char extra = 0;
+  bool more = false;
+  while (true) {
+    if (z.avail_in == 0 && in_used < in.size()) {
+      const size_t n = std::min(kStep, in.size() - in_used);
+      z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data() + in_used));
+      z.avail_in = static_cast<uInt>(n);
+      in_used += n;
+    }
+    const size_t before = produced;
+    if (produced < expected) {
+      if (out.size() == produced) out.resize(std::min(expected, std::max(size_t{1} << 20, 2 * produced)));
+      const size_t n = out.size() - produced;
+      z.next_out = reinterpret_cast<Bytef*>(out.data() + produced);
+      z.avail_out = static_cast<uInt>(n);
+      rc = inflate(&z, Z_NO_FLUSH);
+      produced += n - z.avail_out;
+    } else {
+      // Everything expected is here: one more byte means the stream is longer.
+      z.next_out = &extra;
+      z.avail_out = 1;
+      rc = inflate(&z, Z_NO_FLUSH);
+      if (z.avail_out == 0) more = true;
+    }
+    if (rc == Z_STREAM_END || more) break;
+    if (rc != Z_OK) {
+      if (rc == Z_BUF_ERROR && produced == before && z.avail_in == 0 && in_used == in.size()) break;  // input ends
+      inflateEnd(&z);
+      Fail(h.file, h.encoding_line, "encoding", "gzip",
+           "gzip data (" + where + ") cannot be inflated: zlib error " + std::to_string(rc));
+    }
+  }
+  inflateEnd(&z);
+  if (produced < expected || more) {
+    Fail(h.file, 0, h.data_field, where,
+         "size mismatch: expected " + std::to_string(expected) + " bytes of inflated data, found " +
+             (more ? std::string("more") : std::to_string(produced) + " (truncated)"));
+  }
+  return out;
+}
+
 std::string LoadData(const Header& h, std::string&& header_text) {
   const size_t expected = static_cast<size_t>(h.dims.x()) * h.dims.y() * h.dims.z() * ElemSize(h.elem);
   std::string data;
   std::string_view body;
   std::string where;
+  if (h.gzip) {
+    if (h.data_file.empty()) {
+      data = std::move(header_text);
+      body = std::string_view(data).substr(std::min(h.attached_offset, data.size()));
+      where = "LOCAL";
+    } else {
+      data = ReadAll(h.data_file, h.file, h.data_field);
+      body = data;
+      where = h.data_file.string();
+      for (int64_t i = 0; i < h.line_skip; ++i) {
+        const size_t nl = body.find('\n');
+        if (nl == std::string_view::npos) Fail(h.file, 0, "line skip", std::to_string(h.line_skip), "data file has fewer lines");
+        body.remove_prefix(nl + 1);
+      }
+    }
+    return Inflate(h, body, expected, where);
+  }
   if (h.data_file.empty()) {
     data = std::move(header_text);
     body = std::string_view(data).substr(std::min(h.attached_offset, data.size()));
@@ -468,12 +575,25 @@ double ElementAt(const std::string& d, Elem e, size_t i) {
   return 0.0;
 }
 
-Volume ToVolume(const Header& h, const std::string& data, const VolumeReadOptions& opt) {
-  opt.hu.ValidateOrThrow();
-  if (!std::isfinite(opt.voxel_size_m) || opt.voxel_size_m < 0.0) {
-    throw std::invalid_argument("VolumeReadOptions.voxel_size_m = " + std::to_string(opt.voxel_size_m) +
-                                " must be 0 (file spacing) or positive");
-  }
+detail::SourceImage ToSource(const Header& h, const std::string& data) {
+  detail::SourceImage img;
+  img.file = h.file;
+  img.dims = h.dims;
+  img.spacing_mm = h.spacing_mm;
+  img.origin_mm = h.origin_mm;
+  img.dirs = h.dirs;
+  img.dirs_field = h.dirs_field;
+  img.dirs_line = h.dirs_line;
+  img.spacing_field = h.spacing_field;
+  img.spacing_line = h.spacing_line;
+  const size_t n = static_cast<size_t>(h.dims.x()) * h.dims.y() * h.dims.z();
+  img.values.resize(n);
+  for (size_t i = 0; i < n; ++i) img.values[i] = static_cast<float>(ElementAt(data, h.elem, i));
+  return img;
+}
+
+// Our own lossless encoding: voxels verbatim, no calibration, resampling or crop.
+Volume NativeToVolume(const Header& h, const std::string& data, const VolumeReadOptions& opt) {
   std::ostringstream dir_text;
   dir_text << h.dirs.col(0).transpose() << " | " << h.dirs.col(1).transpose() << " | " << h.dirs.col(2).transpose();
   if (!((h.dirs.transpose() * h.dirs - Mat3::Identity()).cwiseAbs().maxCoeff() < 1e-4) || !(h.dirs.determinant() > 0.0)) {
@@ -481,86 +601,44 @@ Volume ToVolume(const Header& h, const std::string& data, const VolumeReadOption
   }
   const Quat q(h.dirs);
   const Vec3 spacing_m = h.spacing_mm * 1e-3;
-  const bool isotropic = spacing_m.maxCoeff() - spacing_m.minCoeff() <= 1e-6 * spacing_m.maxCoeff();
   std::ostringstream sp;
   sp << h.spacing_mm.x() << " " << h.spacing_mm.y() << " " << h.spacing_mm.z();
+  const bool isotropic = spacing_m.maxCoeff() - spacing_m.minCoeff() <= 1e-6 * spacing_m.maxCoeff();
   const bool resample =
       opt.voxel_size_m > 0.0 && !(isotropic && std::abs(opt.voxel_size_m - spacing_m.x()) <= 1e-9 * spacing_m.x());
-  if (!resample && !isotropic) {
-    Fail(h.file, h.spacing_line, h.spacing_field, sp.str(),
-         "anisotropic spacing: set VolumeReadOptions.voxel_size_m to resample to cubes");
+  if (resample || !isotropic) Fail(h.file, h.spacing_line, h.spacing_field, sp.str(), "native kwsim voxels cannot be resampled");
+  if (opt.crop.kind != CropBox::Kind::kNone || !opt.labels.file.empty()) {
+    Fail(h.file, 0, "KwsimVoxelEncoding", kNativeTag, "native kwsim voxels take no crop or label volume");
   }
-  if (h.native && resample) {
-    Fail(h.file, h.spacing_line, h.spacing_field, sp.str(), "native kwsim voxels cannot be resampled");
-  }
-  const double vox = resample ? opt.voxel_size_m : spacing_m.x();
+  const double vox = spacing_m.x();
   if (vox < 1e-6 || vox > 1.0) Fail(h.file, h.spacing_line, h.spacing_field, sp.str(), "voxel size outside [1 µm, 1 m]");
-  // V's origin: the outer corner of the first voxel.
-  const Vec3 origin_m = h.origin_mm * 1e-3;
-  const Pose X_WV{origin_m - q * (0.5 * spacing_m), q};
+  const Pose X_WV{h.origin_mm * 1e-3 - q * (0.5 * spacing_m), q};
   const Eigen::Vector3i n = h.dims;
-
-  if (!resample) {
-    Volume v(n, vox, X_WV);
-    for (int z = 0; z < n.z(); ++z) {
-      for (int y = 0; y < n.y(); ++y) {
-        for (int x = 0; x < n.x(); ++x) {
-          const size_t i = static_cast<size_t>(x) + static_cast<size_t>(n.x()) * (static_cast<size_t>(y) + static_cast<size_t>(n.y()) * z);
-          const double raw = ElementAt(data, h.elem, i);
-          Voxel out;
-          if (h.native) {
-            out = static_cast<Voxel>(raw);
-            if (!IsValidVoxel(out)) {
-              Fail(h.file, 0, "voxel (" + std::to_string(x) + ", " + std::to_string(y) + ", " + std::to_string(z) + ")",
-                   std::to_string(out), "not a valid kwsim voxel (label 0..7, air with density 0)");
-            }
-          } else {
-            out = HuToVoxel(opt.hu.rescale_slope * raw + opt.hu.rescale_intercept, opt.hu);
-          }
-          if (out != 0) v.Set({x, y, z}, out);
+  Volume v(n, vox, X_WV);
+  for (int z = 0; z < n.z(); ++z) {
+    for (int y = 0; y < n.y(); ++y) {
+      for (int x = 0; x < n.x(); ++x) {
+        const size_t i = static_cast<size_t>(x) + static_cast<size_t>(n.x()) * (static_cast<size_t>(y) + static_cast<size_t>(n.y()) * z);
+        const Voxel out = static_cast<Voxel>(ElementAt(data, h.elem, i));
+        if (!IsValidVoxel(out)) {
+          Fail(h.file, 0, "voxel (" + std::to_string(x) + ", " + std::to_string(y) + ", " + std::to_string(z) + ")",
+               std::to_string(out), "not a valid kwsim voxel (label 0..7, air with density 0)");
         }
-      }
-    }
-    return v;
-  }
-
-  // Resample: the same physical box, cubes of `vox`, trilinear in HU with
-  // clamping at the faces.
-  Eigen::Vector3i m;
-  for (int d = 0; d < 3; ++d) {
-    const double cells = std::round(n[d] * spacing_m[d] / vox);
-    if (cells > kMaxDim) Fail(h.file, h.spacing_line, h.spacing_field, sp.str(), "resampled grid exceeds 16384 voxels per axis");
-    m[d] = std::max(1, static_cast<int>(cells));
-  }
-  Volume v(m, vox, X_WV);
-  auto hu_at = [&](int x, int y, int z) {
-    const size_t i = static_cast<size_t>(x) + static_cast<size_t>(n.x()) * (static_cast<size_t>(y) + static_cast<size_t>(n.y()) * z);
-    return opt.hu.rescale_slope * ElementAt(data, h.elem, i) + opt.hu.rescale_intercept;
-  };
-  for (int z = 0; z < m.z(); ++z) {
-    for (int y = 0; y < m.y(); ++y) {
-      for (int x = 0; x < m.x(); ++x) {
-        const Vec3 c = (Eigen::Vector3i(x, y, z).cast<double>().array() + 0.5) * vox;
-        std::array<int, 3> i0{}, i1{};
-        std::array<double, 3> w{};
-        for (int d = 0; d < 3; ++d) {
-          const double u = std::clamp(c[d] / spacing_m[d] - 0.5, 0.0, static_cast<double>(n[d] - 1));
-          i0[static_cast<size_t>(d)] = static_cast<int>(std::floor(u));
-          i1[static_cast<size_t>(d)] = std::min(i0[static_cast<size_t>(d)] + 1, n[d] - 1);
-          w[static_cast<size_t>(d)] = u - i0[static_cast<size_t>(d)];
-        }
-        double hu = 0.0;
-        for (int k = 0; k < 8; ++k) {
-          const int ix = (k & 1) ? i1[0] : i0[0], iy = (k & 2) ? i1[1] : i0[1], iz = (k & 4) ? i1[2] : i0[2];
-          const double wk = ((k & 1) ? w[0] : 1 - w[0]) * ((k & 2) ? w[1] : 1 - w[1]) * ((k & 4) ? w[2] : 1 - w[2]);
-          if (wk != 0.0) hu += wk * hu_at(ix, iy, iz);
-        }
-        const Voxel out = HuToVoxel(hu, opt.hu);
         if (out != 0) v.Set({x, y, z}, out);
       }
     }
   }
   return v;
+}
+
+Volume ToVolume(const Header& h, const std::string& data, const VolumeReadOptions& opt) {
+  opt.hu.ValidateOrThrow();
+  if (!std::isfinite(opt.voxel_size_m) || opt.voxel_size_m < 0.0) {
+    throw std::invalid_argument("VolumeReadOptions.voxel_size_m = " + std::to_string(opt.voxel_size_m) +
+                                " must be 0 (file spacing) or positive");
+  }
+  if (h.native) return NativeToVolume(h, data, opt);
+  return detail::BuildVolume(ToSource(h, data), opt).volume;
 }
 
 std::string Num(double v) {
@@ -594,6 +672,47 @@ double HuToDensity_gcc(double hu) noexcept {
   return std::clamp(1.0 + hu / 1000.0, 0.0, kMaxDensity_mgcc * 1e-3);
 }
 
+double HuToDensityDrr_gcc(double hu) noexcept {
+  if (!std::isfinite(hu)) return 0.0;
+  const double rho = std::max(std::min(0.001029 * hu + 1.03, 0.0005886 * hu + 1.03), 0.0);
+  return std::min(rho, kMaxDensity_mgcc * 1e-3);
+}
+
+double DensityCalibration::Density_gcc(double hu) const noexcept {
+  switch (kind) {
+    case Kind::kDrrPiecewise: return HuToDensityDrr_gcc(hu);
+    case Kind::kLinear: return HuToDensity_gcc(hu);
+    case Kind::kTable: break;
+  }
+  if (!std::isfinite(hu) || table.empty()) return 0.0;
+  double rho = table.back().second;
+  if (hu <= table.front().first) {
+    rho = table.front().second;
+  } else {
+    for (size_t i = 1; i < table.size(); ++i) {
+      if (hu <= table[i].first) {
+        const auto& [h0, r0] = table[i - 1];
+        const auto& [h1, r1] = table[i];
+        rho = r0 + (r1 - r0) * (hu - h0) / (h1 - h0);
+        break;
+      }
+    }
+  }
+  return std::clamp(rho, 0.0, kMaxDensity_mgcc * 1e-3);
+}
+
+void DensityCalibration::ValidateOrThrow() const {
+  if (kind != Kind::kTable) return;
+  if (table.size() < 2) throw std::invalid_argument("DensityCalibration table: needs at least 2 (HU, density) points, got " + std::to_string(table.size()));
+  for (size_t i = 0; i < table.size(); ++i) {
+    const auto& [hu, rho] = table[i];
+    const std::string at = "DensityCalibration table point " + std::to_string(i) + " (" + Num(hu) + " HU, " + Num(rho) + " g/cc)";
+    if (!std::isfinite(hu) || !std::isfinite(rho)) throw std::invalid_argument(at + ": not finite");
+    if (rho < 0.0 || rho > kMaxDensity_mgcc * 1e-3) throw std::invalid_argument(at + ": density outside [0, 4.095] g/cc");
+    if (i > 0 && !(hu > table[i - 1].first)) throw std::invalid_argument(at + ": HU must increase");
+  }
+}
+
 Tissue HuToTissue(double hu, const HuMapping& map) noexcept {
   if (!(hu >= map.air_below_hu)) return Tissue::kAir;  // also NaN
   if (hu < map.cancellous_from_hu) return Tissue::kSoftTissue;
@@ -603,6 +722,10 @@ Tissue HuToTissue(double hu, const HuMapping& map) noexcept {
 }
 
 Voxel HuToVoxel(double hu, const HuMapping& map) noexcept { return MakeVoxel(HuToTissue(hu, map), HuToDensity_gcc(hu)); }
+
+Voxel HuToVoxel(double hu, const HuMapping& map, const DensityCalibration& cal) noexcept {
+  return MakeVoxel(HuToTissue(hu, map), cal.Density_gcc(hu));
+}
 
 int VoxelToHu(Voxel v) noexcept {
   if (LabelOf(v) == Tissue::kAir) return -1000;
@@ -623,12 +746,69 @@ Volume ReadNrrd(const fs::path& path, const VolumeReadOptions& options) {
   return ToVolume(h, data, options);
 }
 
-Volume ReadVolumeFile(const fs::path& path, const VolumeReadOptions& options) {
-  const std::string ext = Lower(path.extension().string());
-  if (ext == ".mhd" || ext == ".mha") return ReadMetaImage(path, options);
-  if (ext == ".nrrd" || ext == ".nhdr") return ReadNrrd(path, options);
+namespace detail {
+
+SourceImage ReadMetaNrrdSource(const fs::path& path) {
+  std::string text = ReadAll(path, {}, {});
+  const bool nrrd = VolumeFormatOf(path) == "nrrd";
+  const Header h = nrrd ? ParseNrrd(path, text) : ParseMetaImage(path, text);
+  if (h.native) Fail(path, 0, "KwsimVoxelEncoding", kNativeTag, "native kwsim voxels hold no values to map");
+  const std::string data = LoadData(h, std::move(text));
+  return ToSource(h, data);
+}
+
+SourceImage ReadSource(const fs::path& path, const std::string& format, const std::string& series_uid) {
+  const std::string f = format.empty() ? VolumeFormatOf(path) : format;
+  if (f == "mha" || f == "nrrd") return ReadMetaNrrdSource(path);
+  if (f == "nifti") return ReadNiftiSource(path);
+  if (f == "dicom") return ReadDicomSource({path}, series_uid);
+  throw std::runtime_error(path.string() + ": unknown volume format '" + f + "' (mha, nrrd, nifti, dicom)");
+}
+
+}  // namespace detail
+
+std::string VolumeFormatOf(const fs::path& path) {
+  const std::string name = Lower(path.filename().string());
+  auto ends = [&](std::string_view e) { return name.size() >= e.size() && name.compare(name.size() - e.size(), e.size(), e) == 0; };
+  if (ends(".mhd") || ends(".mha")) return "mha";
+  if (ends(".nrrd") || ends(".nhdr")) return "nrrd";
+  if (ends(".nii") || ends(".nii.gz") || ends(".hdr") || ends(".img") || ends(".hdr.gz") || ends(".img.gz")) return "nifti";
+  if (ends(".dcm")) return "dicom";
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return "dicom";
   throw std::runtime_error(path.string() + ": unknown volume file extension '" + path.extension().string() +
-                           "' (.mhd, .mha, .nrrd, .nhdr)");
+                           "' (.mhd, .mha, .nrrd, .nhdr, .nii, .nii.gz, .hdr/.img, .dcm or a DICOM directory)");
+}
+
+Volume ReadVolumeFile(const fs::path& path, const VolumeReadOptions& options) {
+  const std::string f = VolumeFormatOf(path);
+  if (f == "mha") return ReadMetaImage(path, options);
+  if (f == "nrrd") return ReadNrrd(path, options);
+  if (f == "nifti") return ReadNifti(path, options);
+  return ReadDicomSeries({path}, options);
+}
+
+Volume ReadNifti(const fs::path& path, const VolumeReadOptions& options) {
+  return detail::BuildVolume(detail::ReadNiftiSource(path), options).volume;
+}
+
+Volume ReadDicomSeries(const std::vector<fs::path>& files_or_dir, const VolumeReadOptions& options) {
+  return detail::BuildVolume(detail::ReadDicomSource(files_or_dir, options.dicom_series_uid), options).volume;
+}
+
+ImportedCt ImportCt(const fs::path& path, const std::string& format, const VolumeReadOptions& options) {
+  const std::string f = format.empty() ? VolumeFormatOf(path) : format;
+  if (f == "mha" || f == "nrrd") {
+    // A native kwsim file keeps its voxels (no bones from label values).
+    std::string text = ReadAll(path, {}, {});
+    const Header h = f == "nrrd" ? ParseNrrd(path, text) : ParseMetaImage(path, text);
+    if (h.native && options.bones.empty()) {
+      const std::string data = LoadData(h, std::move(text));
+      return {ToVolume(h, data, options), {}};
+    }
+  }
+  options.hu.ValidateOrThrow();
+  return detail::BuildVolume(detail::ReadSource(path, f, options.dicom_series_uid), options);
 }
 
 void WriteMetaImage(const Volume& volume, const fs::path& path, VolumeFileEncoding encoding) {

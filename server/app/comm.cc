@@ -1,6 +1,7 @@
 #include "server/app/comm.h"
 
 #include <pthread.h>
+#include <sys/resource.h>
 #include <time.h>
 
 #include <chrono>
@@ -9,8 +10,10 @@
 #include <optional>
 
 #include "common/dds/endpoint.h"
+#include "common/rt/thread_priority.h"
 #include "common/validate/validate.h"
 #include "common/volume/phantom.h"
+#include "server/app/volume_export_job.h"
 
 namespace kwsim::server {
 namespace {
@@ -113,7 +116,17 @@ struct CommBridge::Impl {
     scene.volume.stored_bricks = static_cast<uint32_t>(v.stored_brick_count());
     scene.volume.volume_pose = ToIdl(s.X_WV);
     std::vector<kwsim_BoneInfo> bones;
-    if (m.scenario.volume_file.empty()) {
+    for (const auto& b : m.ct_bones) {  // a CT scenario's named bones (H frame)
+      if (bones.size() == 32) break;
+      kwsim_BoneInfo bi{};
+      Text(bi.name, b.name);
+      bi.base_m = ToIdl(b.base_m);
+      bi.head_m = ToIdl(b.head_m);
+      bi.shaft_radius_m = b.shaft_radius_m;
+      bi.cortex_thickness_m = b.cortex_thickness_m;
+      bones.push_back(bi);
+    }
+    if (m.scenario.volume_file.empty() && m.scenario.ct_file.empty()) {
       for (const auto& b : volume::DefaultHandAnatomy().bones) {
         if (bones.size() == 32) break;
         kwsim_BoneInfo bi{};
@@ -139,7 +152,7 @@ struct CommBridge::Impl {
                        ToIdl(s.X_W_hand.Apply(p.entry_H_m + p.axis_H * (p.tip_depth_m - len)))});
     }
     std::vector<kwsim_RiskStructure> risks;
-    if (m.scenario.volume_file.empty()) {
+    if (m.scenario.volume_file.empty() && m.scenario.ct_file.empty()) {
       for (const auto& t : volume::DefaultHandAnatomy().tubes) {
         if (risks.size() == 256) break;
         kwsim_RiskStructure r{};
@@ -239,6 +252,20 @@ struct CommBridge::Impl {
       case kwsim_COMMAND_FLUORO_PEDAL:  // for the X-ray clients too
         Reply(c.command_id, client, true, "");
         return;
+      case kwsim_COMMAND_EXPORT_VOLUME: {
+        // The comm thread resolves the path and copies its mirror; the
+        // export worker writes and replies.
+        ExportRequest r{std::string(c.text, strnlen(c.text, sizeof c.text)), c.value, c.command_id, client};
+        {
+          std::lock_guard lock(export_mutex);
+          if (export_requests.size() < kMaxQueuedExports) {
+            export_requests.push_back(std::move(r));
+            return;
+          }
+        }
+        Reply(c.command_id, client, false, "server busy: " + std::to_string(kMaxQueuedExports) + " exports already queued");
+        return;
+      }
       case kwsim_COMMAND_START_SESSION: {
         std::string reason;
         {
@@ -422,6 +449,7 @@ struct CommBridge::Impl {
     while (!stop) {
       TakeAttemptRequest();
       DrainServo();
+      TakeExportRequests();
       const auto now = Clock::now();
       if (now >= next_status) {
         next_status = now + std::chrono::seconds(1);
@@ -555,6 +583,127 @@ struct CommBridge::Impl {
     status_w.Write(st);
   }
 
+  // ---- volume export (COMMAND_EXPORT_VOLUME) --------------------------
+  struct ExportRequest {
+    std::string text;
+    double value = 0.0;
+    uint64_t command_id = 0;
+    std::string client_id;
+  };
+  struct ExportJob {
+    std::unique_ptr<volume::Volume> volume;  // a copy of the mirror
+    std::filesystem::path path;
+    volume::ExportOptions options;
+    uint64_t command_id = 0;
+    std::string client_id;
+  };
+  // Each queued job holds a copy of the volume: a bound on memory.
+  static constexpr size_t kMaxQueuedExports = 2;
+
+  // The comm thread (or the main thread with the threads stopped), with
+  // the mirror drained: copies what each request writes for the worker.
+  void TakeExportRequests() {
+    std::deque<ExportRequest> requests;
+    {
+      std::lock_guard lock(export_mutex);
+      if (export_requests.empty()) return;
+      requests.swap(export_requests);
+    }
+    for (ExportRequest& r : requests) {
+      // A bad request is answered, never allowed to end this thread.
+      try {
+        QueueExport(r);
+      } catch (const std::exception& e) {
+        Reply(r.command_id, r.client_id, false, std::string("export: ") + e.what());
+      }
+    }
+  }
+
+  void QueueExport(const ExportRequest& r) {
+    std::filesystem::path path;
+    std::string tag = "c";
+    tag += std::to_string(r.command_id);
+    const std::string stem = DefaultExportStem(model->scenario.name, tag);
+    if (auto err = ResolveExportPath(r.text, options.export_dir, stem, &path)) {
+      Reply(r.command_id, r.client_id, false, *err);
+      return;
+    }
+    // The servo's snapshot once it has ticked; before, the attempt's state.
+    const ToolSnapshot snap = servo->tool().Load();
+    const bool ticked = snap.tick > 0;
+    const SceneView view = ticked ? ViewOf(snap) : attempt_view;
+    auto job = std::make_unique<ExportJob>();
+    try {
+      // A fresh copy faults in its pages (~70 ms for the 25 MB default
+      // phantom); a recycled one is a memcpy (~1.3 ms).
+      {
+        std::lock_guard lock(job_mutex);
+        if (spare_volume) job->volume = std::move(spare_volume);
+      }
+      if (job->volume) {
+        *job->volume = mirror;
+      } else {
+        job->volume = std::make_unique<volume::Volume>(mirror);
+      }
+    } catch (const std::exception& e) {
+      Reply(r.command_id, r.client_id, false, std::string("export: cannot copy the volume: ") + e.what());
+      return;
+    }
+    job->volume->set_X_WV(view.X_WV);
+    job->path = path;
+    job->options = ExportOptionsForValue(r.value);
+    job->options.wires = WiresInBone(model->scenario, *view.wires, view.active_bore, ticked ? snap.wire_id : 0,
+                                     ticked ? snap.wire_free_length_m : 0.0, view.X_W_hand);
+    char desc[160];
+    std::snprintf(desc, sizeof desc, "kwsim drilled volume, scenario %s, attempt %u, sim time %.3f s",
+                  model->scenario.name.c_str(), attempt_id, snap.sim_time_s);
+    job->options.description = desc;
+    job->command_id = r.command_id;
+    job->client_id = r.client_id;
+    {
+      std::lock_guard lock(job_mutex);
+      jobs.push_back(std::move(job));
+      if (!export_thread.joinable()) export_thread = std::thread([this] { ExportLoop(); });
+    }
+    job_cv.notify_one();
+  }
+
+  // The export worker: writes each job's files and replies.
+  void ExportLoop() {
+    // Background work, as the bone mesher: it yields to every other thread
+    // (a slow export is late, never the samples).
+    setpriority(PRIO_PROCESS, static_cast<id_t>(rt::CurrentThreadId()), 19);
+    pthread_setname_np(pthread_self(), "kwsim-export");
+    for (;;) {
+      std::unique_ptr<ExportJob> job;
+      {
+        std::unique_lock lock(job_mutex);
+        job_cv.wait(lock, [&] { return !jobs.empty() || export_stop; });
+        if (jobs.empty()) return;  // stopping, every job done
+        job = std::move(jobs.front());
+        jobs.pop_front();
+      }
+      try {
+        const volume::ExportResult res = volume::ExportVolume(*job->volume, job->path, job->options);
+        Reply(job->command_id, job->client_id, true, DescribeExport(res));
+      } catch (const std::exception& e) {
+        Reply(job->command_id, job->client_id, false, std::string("export failed: ") + e.what());
+      }
+      std::lock_guard lock(job_mutex);
+      spare_volume = std::move(job->volume);  // the next export copies into it
+    }
+  }
+
+  // Finishes the queued exports and ends the worker.
+  void StopExportWorker() {
+    {
+      std::lock_guard lock(job_mutex);
+      export_stop = true;
+    }
+    job_cv.notify_all();
+    if (export_thread.joinable()) export_thread.join();
+  }
+
   void StartThreads() {
     stop = false;
     servo->set_tool_publication(options.toolstate_every_ticks, options.remote != nullptr);
@@ -660,13 +809,24 @@ struct CommBridge::Impl {
   std::mutex control_mutex;
   std::condition_variable control_cv;
   std::deque<ControlRequest> control;
+  std::mutex export_mutex;  // receiver -> comm thread
+  std::deque<ExportRequest> export_requests;
+  std::mutex job_mutex;     // comm thread -> export worker
+  std::condition_variable job_cv;
+  std::deque<std::unique_ptr<ExportJob>> jobs;
+  std::unique_ptr<volume::Volume> spare_volume;  // kept after the first export
+  bool export_stop = false;
+  std::thread export_thread;
 };
 
 CommBridge::CommBridge(const CommOptions& options, const sim::SimModel& model, const sim::SimState& state,
                        ServoLoop& servo)
     : impl_(std::make_unique<Impl>(options, model, state, servo)) {}
 
-CommBridge::~CommBridge() { Stop(); }
+CommBridge::~CommBridge() {
+  Stop();
+  if (impl_) impl_->StopExportWorker();
+}
 
 void CommBridge::Start() {
   impl_->PrepareAttempt(*impl_->model, *impl_->state_for_scene);
@@ -679,6 +839,9 @@ void CommBridge::Stop() {
   if (!impl_ || !impl_->StopThreads()) return;
   impl_->DrainServo();     // what the servo left in its queues
   impl_->DrainResults();
+  // Exports asked for before the stop are written (and answered) first.
+  impl_->TakeExportRequests();
+  impl_->StopExportWorker();
   // The last figures, marked: readers see the server gone now, not when its
   // writers finish lingering for acknowledgements.
   impl_->PublishStatus(true);

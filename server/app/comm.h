@@ -11,7 +11,11 @@
 // - the communication thread drains the servo's events and edited bricks
 //   every 0.5 ms (FsmTransition, VolumeChunk + VoxelEdit with the content
 //   hash), writes Scene and ServerStatus, and republishes the volume after
-//   a RESET while the servo runs on.
+//   a RESET while the servo runs on; for COMMAND_EXPORT_VOLUME it copies its
+//   mirror of the volume (and the wires in the bone from the servo's
+//   snapshot) for
+// - the export worker, which writes the files (volume_export_job.h) and
+//   replies: neither the servo nor the publishing waits on file I/O.
 // They talk to the servo only through its queues and seqlocks (servo.h).
 //
 // Thread: Start/Stop/Republish/WaitControl/Reply from the main thread.
@@ -52,6 +56,7 @@ struct CommOptions {
   RemoteDevice* remote = nullptr;  // set when --device remote
   ClockMode clock = ClockMode::kVirtual;
   uint64_t session_id = 0;      // random per process (Scene, ServerStatus)
+  std::string export_dir;       // COMMAND_EXPORT_VOLUME with an empty text writes here (--export-dir)
 };
 
 // A command the servo cannot take inside a tick (reset, load, parameters):

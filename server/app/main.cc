@@ -19,6 +19,7 @@
 #include "server/app/comm.h"
 #include "server/app/remote_device.h"
 #include "server/app/servo.h"
+#include "server/app/volume_export_job.h"
 #include "server/sim/procedure.h"
 
 namespace {
@@ -45,7 +46,10 @@ struct Options {
   double linger_s = 0.0;
   double start_after_s = 0.0;
   bool wait_for_start = false;
-  double spin_us = 100.0;
+  std::string spin_us = "auto";  // "auto" or a fixed number of µs
+  std::string export_dir;
+  std::string export_format = "nrrd";
+  std::string export_quantity = "hu";
 };
 
 // Applies a set_parameter request to the (paused) model; returns the reason
@@ -97,8 +101,18 @@ int main(int argc, char** argv) {
   app.add_flag("--progress", o.progress, "progress bar and live FSM state on the terminal");
   app.add_flag("--no-dds", o.no_dds, "run the servo without DDS (virtual batch runs)");
   app.add_option("--spin-us", o.spin_us,
-                 "real-time clock: wake this early and spin to each deadline (less jitter, more CPU)")
-      ->check(CLI::Range(0.0, 900.0));
+                 "real-time clock: wake this early and spin to each deadline (less jitter, more CPU): 'auto' "
+                 "(default) follows the wake-up lateness this machine shows, 50-500 us; a number in [0, 900] is fixed")
+      ->check([](const std::string& v) -> std::string {
+        if (v == "auto") return "";
+        try {
+          size_t used = 0;
+          const double us = std::stod(v, &used);
+          if (used == v.size() && us >= 0.0 && us <= 900.0) return "";
+        } catch (const std::exception&) {
+        }
+        return "--spin-us: expected 'auto' or a number of microseconds in [0, 900], got '" + v + "'";
+      });
   app.add_option("--linger", o.linger_s, "keep serving DDS this long after the run (late joiners, instructors)")
       ->check(CLI::Range(0.0, 3600.0));
   app.add_flag("--wait-for-start", o.wait_for_start,
@@ -107,6 +121,13 @@ int main(int argc, char** argv) {
                  "serve DDS (Scene, volume, commands) this long before the servo starts: clients join first, "
                  "an X-ray client takes its shots before drilling")
       ->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--export-dir", o.export_dir,
+                 "write the drilled volume (and its labels) here when the run ends, also on SIGINT/SIGTERM; "
+                 "COMMAND_EXPORT_VOLUME without a path writes here too");
+  app.add_option("--export-format", o.export_format, "nrrd (gzip, default) | nhdr | mha | mhd")
+      ->check(CLI::IsMember({"nrrd", "nhdr", "mha", "mhd"}));
+  app.add_option("--export-quantity", o.export_quantity, "hu (short, default) | density (float g/cc)")
+      ->check(CLI::IsMember({"hu", "density"}));
   app.add_flag("--print-default-scenario", o.print_scenario, "print the embedded default scenario and exit");
   CLI11_PARSE(app, argc, argv);
   if (o.print_scenario) {
@@ -122,6 +143,12 @@ int main(int argc, char** argv) {
                  "must be 1000/N Hz (1000, 500, 333.333, 250, 200, 125, 100, ...)\n",
                  o.toolstate_rate_hz);
     return 2;
+  }
+  if (!o.export_dir.empty()) {
+    if (auto err = server::CheckExportDir(o.export_dir)) {
+      std::fprintf(stderr, "kwsim-server: --export-dir: %s\n", err->c_str());
+      return 2;
+    }
   }
   if (o.device == "remote" && o.no_dds) {
     std::fprintf(stderr, "kwsim-server: --device remote needs DDS (drop --no-dds)\n");
@@ -167,7 +194,11 @@ int main(int argc, char** argv) {
       dev = sim_device.get();
     }
     auto s = std::make_unique<server::ServoLoop>(*model, *state, *dev, clock, sim_device.get());
-    s->set_spin_us(o.spin_us);
+    if (o.spin_us == "auto") {
+      s->set_spin(100.0, server::SpinModel{});
+    } else {
+      s->set_spin(std::stod(o.spin_us), server::SpinModel{.adaptive = false});
+    }
     if (remote) s->set_device_path_threads(server::DevicePathThreadNames());
     return s;
   };
@@ -183,6 +214,7 @@ int main(int argc, char** argv) {
       co.remote = remote.get();
       co.clock = clock;
       co.session_id = NewSessionId();
+      co.export_dir = o.export_dir;
       comm = std::make_unique<server::CommBridge>(co, *model, *state, *servo);
       comm->Start();
     } catch (const std::exception& e) {
@@ -384,6 +416,24 @@ int main(int argc, char** argv) {
   if (!lingering) wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   if (comm) comm->Stop();
   if (o.progress) std::printf("\n");
+  // The final drilled volume: the servo is stopped, the state is this thread's.
+  bool export_failed = false;
+  if (!o.export_dir.empty()) {
+    const std::filesystem::path path =
+        std::filesystem::path(o.export_dir) / (server::DefaultExportStem(model->scenario.name, "final") + "." + o.export_format);
+    volume::ExportOptions eo = server::ExportOptionsForValue(o.export_quantity == "density" ? 1.0 : 0.0);
+    eo.wires = server::WiresInBone(model->scenario, state->wires, state->drill.bore, state->drill.wire_id,
+                                   state->drill.free_length_m, state->X_W_hand);
+    eo.description = "kwsim drilled volume, scenario " + model->scenario.name + ", end of session at " +
+                     std::to_string(state->time_s) + " s";
+    try {
+      const volume::ExportResult r = volume::ExportVolume(state->volume, path, eo);
+      std::printf("kwsim-server: exported the drilled volume: %s\n", server::DescribeExport(r, 4096).c_str());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "kwsim-server: export to %s failed: %s\n", path.c_str(), e.what());
+      export_failed = true;
+    }
+  }
 
   const auto& c = state->counters;
   const server::LoopStats stats = servo->stats().Load();
@@ -422,6 +472,15 @@ int main(int argc, char** argv) {
                          {"bricks", mesher.bricks},
                          {"bricks_dropped", mesher.bricks_dropped},
                          {"swapped_in", state->bone_collider_drilled}}},
+      // Where the colliders came from (scenario "meshes", issue 13).
+      {"contact_meshes",
+       {{"skin_from_file", model->scenario.meshes.skin.has_value()},
+        {"skin_triangles", model->skin_mesh.indices.size() / 3},
+        {"bones_from_file", !model->scenario.meshes.bones.empty()},
+        {"pristine_bone_triangles", model->bone_meshes.empty() ? size_t{0} : model->bone_meshes[0].indices.size() / 3},
+        {"driller_from_file", model->scenario.meshes.driller.has_value()},
+        {"driller_radius_mm", model->contact.driller_radius_m * 1e3},
+        {"driller_length_mm", model->contact.driller_length_m * 1e3}}},
       {"volume_hash", volume::HexHash(comm ? comm->volume_hash() : state->volume.ContentHash())},
       // The whole run (the servo's since-start histograms, read after it
       // stopped); the last 1 s ServerStatus window beside it.
@@ -438,6 +497,10 @@ int main(int argc, char** argv) {
                                  {"compute_p99_us", stats.compute_p99_us},
                                  {"rate_hz", stats.rate_hz}}},
                 {"overruns", stats.overruns},
+                {"spin", {{"mode", o.spin_us == "auto" ? "auto" : "fixed"},
+                          {"last_us", stats.spin_us},
+                          {"mean_us", servo->spin_mean_us()},
+                          {"max_us", servo->spin_max_us()}}},
                 {"realtime_scheduling", servo->scheduling().realtime_granted},
                 {"scheduling_note", servo->scheduling().note}}},
   };
@@ -458,5 +521,5 @@ int main(int argc, char** argv) {
     }
     std::printf("kwsim-server: summary written to %s\n", o.summary_json.c_str());
   }
-  return 0;
+  return export_failed ? 4 : 0;
 }

@@ -177,10 +177,15 @@ void ServoLoop::Run(uint64_t ticks) {
       // kernel's wake-up latency (tens to hundreds of µs on a VM) lands in
       // the spin instead of in the period (the usual haptic-loop trade of a
       // few % of one core for timing).
-      const timespec ts = ToTimespec(deadline - spin_ns_);
+      const int64_t target = deadline - spin_ns_;
+      const timespec ts = ToTimespec(target);
       while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
       }
       int64_t wake = MonoNs();
+      window_wake_lateness_.Record(static_cast<double>(wake - target) * 1e-3);
+      spin_max_ns_ = std::max(spin_max_ns_, spin_ns_);
+      spin_sum_ns_ += spin_ns_;
+      ++spin_ticks_;
       while (wake < deadline) wake = MonoNs();
       // Period error: how far this wake-up is from the ideal 1 ms grid.
       const double error_us = std::abs(static_cast<double>(wake - deadline)) * 1e-3;
@@ -216,6 +221,12 @@ void ServoLoop::Run(uint64_t ticks) {
       s.compute_p50_us = window_compute_.Quantile(0.5);
       s.compute_p99_us = window_compute_.Quantile(0.99);
       s.compute_max_us = window_compute_.max_us();
+      if (clock_ == ClockMode::kRealtime) {
+        s.wake_lateness_p99_us = window_wake_lateness_.Quantile(0.99);
+        spin_ns_ = SpinAfterWindow(spin_model_, spin_ns_, static_cast<int64_t>(s.wake_lateness_p99_us * 1e3));
+        window_wake_lateness_.Reset();
+      }
+      s.spin_us = static_cast<double>(spin_ns_) * 1e-3;
       s.dropped = commands_.dropped() + results_.dropped() + events_.dropped() + bricks_.dropped();
       s.tool_dropped = tool_samples_.dropped();
       s.fault = out_.fault;

@@ -29,6 +29,7 @@
 #include "server/device/device.h"
 #include "server/device/sim_device.h"
 #include "server/sim/sim.h"
+#include "server/app/spin_control.h"
 
 namespace kwsim::server {
 
@@ -117,6 +118,8 @@ struct LoopStats {
   double period_error_p50_us = 0, period_error_p99_us = 0, period_error_p999_us = 0, period_error_max_us = 0;
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
   double rate_hz = 0;     // ticks in the window / window_s
+  double spin_us = 0;     // the spin before each deadline at the window's end (spin_control.h)
+  double wake_lateness_p99_us = 0;   // how late the window's wake-ups were after the sleep's target
   uint64_t dropped = 0;   // command, result, event and brick pushes refused (consumer too slow)
   uint64_t tool_dropped = 0;  // ToolSamples refused (virtual clock outruns the publisher)
   device::DeviceFault fault = device::DeviceFault::kNone;
@@ -203,7 +206,18 @@ class ServoLoop {
   void set_device_path_threads(std::vector<std::string> names) { device_path_threads_ = std::move(names); }
   static constexpr int kServoFifoPriority = 80;
   static constexpr int kDevicePathFifoPriority = 70;
-  void set_spin_us(double us) { spin_ns_ = static_cast<int64_t>(us * 1e3); }
+  // Non-RT, before Start: the spin's initial value and how it adapts
+  // (spin_control.h; adaptive by default, fixed when model.adaptive is false).
+  void set_spin(double initial_us, const SpinModel& model) {
+    spin_ns_ = static_cast<int64_t>(initial_us * 1e3);
+    spin_model_ = model;
+  }
+  // Non-RT, after the loop stopped: the largest spin it used.
+  double spin_max_us() const { return static_cast<double>(spin_max_ns_) * 1e-3; }
+  // ... and its mean over the real-time ticks: the CPU the spin cost, per period.
+  double spin_mean_us() const {
+    return spin_ticks_ ? static_cast<double>(spin_sum_ns_) * 1e-3 / static_cast<double>(spin_ticks_) : 0.0;
+  }
   // Tests: runs ticks on the calling thread with the virtual clock.
   void RunInline(uint64_t ticks);
 
@@ -235,7 +249,11 @@ class ServoLoop {
   std::atomic<bool> needs_maintenance_{false};
   std::atomic<bool> started_{false};
   pid_t starter_tid_ = 0;  // the thread that called Start: it keeps its priority
-  int64_t spin_ns_ = 100000;  // 100 µs: see set_spin_us  // scheduling_ is set; the loop runs
+  int64_t spin_ns_ = 100000;  // 100 µs to start with: see set_spin
+  SpinModel spin_model_;
+  int64_t spin_max_ns_ = 0;
+  int64_t spin_sum_ns_ = 0;
+  uint64_t spin_ticks_ = 0;
   SchedulingReport scheduling_;
   std::vector<std::string> device_path_threads_;
   BoneMesherThread mesher_;
@@ -267,6 +285,7 @@ class ServoLoop {
   LatencyHistogram compute_;
   LatencyHistogram window_period_error_;  // the current stats window
   LatencyHistogram window_compute_;
+  LatencyHistogram window_wake_lateness_;  // wake-up after the sleep's target, this window
   double removed_reported_m3_ = 0.0;  // counters.removed_bone_m3 at the last batch
   uint64_t overruns_ = 0;
   uint64_t event_seq_ = 0;

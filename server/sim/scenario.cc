@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "common/config/json_reader.h"
+#include "common/mesh/mesh_spec.h"
 
 namespace kwsim::sim {
 namespace {
@@ -67,10 +68,140 @@ void ReadVolume(const JsonReader& r, Scenario* s) {
   }
 }
 
+// ---- CT (issue 13 item 1) ----
+Vec3 ReadBoxCorner(const JsonReader& r, const char* key) { return r.Required(key).Vector3(-1e5, 1e5); }
+
+void ReadCt(const JsonReader& r, Scenario* s) {
+  r.RejectUnknown({"file", "format", "calibration", "labels", "crop_mm", "crop_index", "voxel_size_mm", "bones",
+                   "series_uid", "rescale_intercept", "rescale_slope"});
+  const JsonReader file = r.Required("file");
+  s->ct_file = file.String();
+  if (s->ct_file.empty()) file.Fail("must name a CT file or DICOM directory");
+  auto relative = [&](const std::string& p) {
+    const std::filesystem::path fp(p);
+    if (fp.is_relative() && s->source.find('<') == std::string::npos)
+      return (std::filesystem::path(s->source).parent_path() / fp).string();
+    return p;
+  };
+  s->ct_file = relative(s->ct_file);
+  auto& o = s->ct_options;
+  if (auto f = r.Optional("format")) {
+    s->ct_format = f->String();
+    if (s->ct_format != "mha" && s->ct_format != "nrrd" && s->ct_format != "nifti" && s->ct_format != "dicom")
+      f->Fail("unknown format (expected mha, nrrd, nifti or dicom)");
+  }
+  if (auto u = r.Optional("series_uid")) o.dicom_series_uid = u->String();
+  o.hu.rescale_slope = r.NumberOr("rescale_slope", 1.0, -1e6, 1e6);
+  if (o.hu.rescale_slope == 0.0) r.Required("rescale_slope").Fail("must not be 0");
+  o.hu.rescale_intercept = r.NumberOr("rescale_intercept", 0.0, -1e6, 1e6);
+  if (auto c = r.Optional("calibration")) {
+    if (c->value().is_string()) {
+      const std::string k = c->String();
+      if (k == "drr") o.calibration.kind = volume::DensityCalibration::Kind::kDrrPiecewise;
+      else if (k == "linear") o.calibration.kind = volume::DensityCalibration::Kind::kLinear;
+      else c->Fail("unknown calibration (expected \"drr\", \"linear\" or {\"table\": [[HU, g/cc], ...]})");
+    } else {
+      c->RejectUnknown({"table"});
+      const JsonReader t = c->Required("table");
+      o.calibration.kind = volume::DensityCalibration::Kind::kTable;
+      for (size_t i = 0; i < t.ArraySize(); ++i) {
+        const JsonReader p = t.At(i);
+        if (p.ArraySize() != 2) p.Fail("needs [HU, density_gcc]");
+        const double hu = p.At(0).Number(-1e5, 1e5), rho = p.At(1).Number(0, 4.095);
+        if (!o.calibration.table.empty() && !(hu > o.calibration.table.back().first)) p.At(0).Fail("HU must increase");
+        o.calibration.table.emplace_back(hu, rho);
+      }
+      if (o.calibration.table.size() < 2) t.Fail("needs at least 2 points");
+    }
+  }
+  if (auto l = r.Optional("labels")) {
+    l->RejectUnknown({"file", "tissues"});
+    o.labels.file = relative(l->Required("file").String());
+    const JsonReader t = l->Required("tissues");
+    t.RequireObject();
+    for (const auto& [key, val] : t.value().items()) {
+      const JsonReader v = t.Required(key.c_str());
+      int label = 0;
+      try {
+        size_t used = 0;
+        label = std::stoi(key, &used);
+        if (used != key.size()) throw std::invalid_argument(key);
+      } catch (const std::exception&) {
+        v.Fail("the key must be an integer label value");
+      }
+      const std::string name = v.String();
+      bool found = false;
+      for (int k = 0; k < volume::kTissueCount; ++k)
+        if (name == volume::TissueName(static_cast<volume::Tissue>(k))) {
+          o.labels.tissue_of[label] = static_cast<volume::Tissue>(k);
+          found = true;
+        }
+      if (!found) v.Fail("unknown tissue (air, soft_tissue, cancellous, cortical, tendon, nerve, vessel, metal)");
+    }
+  }
+  if (auto c = r.Optional("crop_mm")) {
+    c->RejectUnknown({"min", "max"});
+    o.crop.kind = volume::CropBox::Kind::kWorld;
+    o.crop.min_mm = ReadBoxCorner(*c, "min");
+    o.crop.max_mm = ReadBoxCorner(*c, "max");
+    if (!(o.crop.min_mm.array() < o.crop.max_mm.array()).all()) c->Fail("min must be below max on every axis");
+  }
+  if (auto c = r.Optional("crop_index")) {
+    if (r.Optional("crop_mm")) c->Fail("give crop_mm or crop_index, not both");
+    c->RejectUnknown({"lo", "hi"});
+    o.crop.kind = volume::CropBox::Kind::kIndex;
+    o.crop.lo = c->Required("lo").Vector3(0, 16384).cast<int>();
+    o.crop.hi = c->Required("hi").Vector3(1, 16384).cast<int>();
+  }
+  if (auto v = r.Optional("voxel_size_mm")) o.voxel_size_m = v->Number(0.05, 5.0) * kMm;
+  const JsonReader bones = r.Required("bones");
+  if (bones.ArraySize() == 0) bones.Fail("must name at least one bone (the plan's)");
+  for (size_t i = 0; i < bones.ArraySize(); ++i) {
+    const JsonReader b = bones.At(i);
+    b.RejectUnknown({"name", "label", "region_mm"});
+    volume::BoneSpec spec;
+    spec.name = b.Required("name").String();
+    if (spec.name.empty()) b.Required("name").Fail("must not be empty");
+    for (const auto& other : o.bones)
+      if (other.name == spec.name) b.Required("name").Fail("duplicate bone name");
+    if (auto l = b.Optional("label")) {
+      if (o.labels.file.empty()) l->Fail("a label value needs /ct/labels");
+      spec.label_value = l->Integer(-32768, 65535);
+    }
+    if (auto g = b.Optional("region_mm")) {
+      if (spec.label_value) g->Fail("give label or region_mm, not both");
+      g->RejectUnknown({"min", "max"});
+      const Vec3 lo = ReadBoxCorner(*g, "min"), hi = ReadBoxCorner(*g, "max");
+      if (!(lo.array() < hi.array()).all()) g->Fail("min must be below max on every axis");
+      spec.region_mm = Eigen::AlignedBox3d(lo, hi);
+    }
+    if (!spec.label_value && !spec.region_mm) b.Fail("needs label (a value of /ct/labels) or region_mm");
+    o.bones.push_back(spec);
+  }
+}
+
 void ReadPlan(const JsonReader& r, Scenario* s) {
   r.RejectUnknown({"bone", "from_base_mm", "side", "entry_mm", "direction", "length_mm", "max_angle_error_deg"});
   auto& plan = s->plan;
   plan.bone = r.Required("bone").String();
+  if (!s->ct_file.empty()) {
+    // A CT's bones are known by name only until it is loaded: the entry and
+    // direction are given in its frame.
+    bool known = false;
+    std::string names;
+    for (const auto& b : s->ct_options.bones) {
+      known = known || b.name == plan.bone;
+      names += (names.empty() ? "" : ", ") + b.name;
+    }
+    if (!known) r.Required("bone").Fail("not a bone of /ct/bones (" + names + ")");
+    if (!r.Optional("entry_mm")) r.Fail("a CT plan needs entry_mm (the CT's frame, LPS mm)", false);
+    if (!r.Optional("direction")) r.Fail("a CT plan needs direction", false);
+    plan.entry_H_m = r.Required("entry_mm").Vector3(-1e5, 1e5, kMm);
+    plan.direction_H = r.Required("direction").Direction();
+    plan.length_m = r.NumberOr("length_mm", 10.0, 0.5, 200.0) * kMm;
+    plan.max_angle_error_rad = r.NumberOr("max_angle_error_deg", 10.0, 0.1, 90.0) * kDeg;
+    return;
+  }
   const volume::BoneSegment* bone = nullptr;
   try {
     bone = &volume::FindBone(plan.bone);
@@ -248,7 +379,7 @@ void Scenario::ValidateOrThrow() const {
     watchdog.ValidateOrThrow();
     op.ValidateOrThrow();
     timeline.ValidateOrThrow(source);
-    if (volume_file.empty()) phantom.ValidateOrThrow();
+    if (volume_file.empty() && ct_file.empty()) phantom.ValidateOrThrow();
   } catch (const std::invalid_argument& e) {
     const std::string what = e.what();
     if (what.rfind(source, 0) == 0) throw;
@@ -260,11 +391,15 @@ Scenario ParseScenario(const std::string& text, const std::string& source) {
   const nlohmann::json doc = config::ParseJsonText(text, source);
   const JsonReader root(doc, source);
   root.RejectUnknown({"name", "volume", "hand_pose", "plan", "wires", "initial_wire", "device", "fsm", "fixtures",
-                      "drilling", "operator", "start_tip_mm", "duration_s", "timeline"});
+                      "drilling", "operator", "start_tip_mm", "duration_s", "timeline", "meshes", "ct"});
   Scenario s;
   s.source = source;
   if (auto n = root.Optional("name")) s.name = n->String();
   if (auto v = root.Optional("volume")) ReadVolume(*v, &s);
+  if (auto c = root.Optional("ct")) {
+    if (root.Optional("volume")) c->Fail("a scenario names a CT or a /volume (phantom or file), not both", false);
+    ReadCt(*c, &s);
+  }
   if (auto h = root.Optional("hand_pose")) s.X_W_hand = ReadPose(*h);
   s.phantom.X_WH = s.X_W_hand;
   ReadPlan(root.Required("plan"), &s);
@@ -276,6 +411,11 @@ Scenario ParseScenario(const std::string& text, const std::string& source) {
   if (auto f = root.Optional("fixtures")) ReadFixtures(*f, &s);
   if (auto d = root.Optional("drilling")) ReadDrilling(*d, &s);
   if (auto o = root.Optional("operator")) ReadOperator(*o, &s);
+  if (auto m = root.Optional("meshes")) {
+    // Relative mesh paths are relative to the scenario file.
+    const bool built_in = source.find('<') != std::string::npos;
+    s.meshes = mesh::ReadMeshSet(*m, built_in ? "" : std::filesystem::path(source).parent_path().string());
+  }
   s.duration_s = root.NumberOr("duration_s", s.duration_s, 0.1, 24 * 3600.0);
   s.op.X_W_plan = s.X_W_plan();
   // The handle starts with the wire along the plan, its tip at start_tip_mm

@@ -9,11 +9,14 @@
 
 #include <algorithm>
 #include <nlohmann/json_fwd.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "common/math/spatial.h"
+#include "common/mesh/mesh_spec.h"
 #include "common/volume/phantom.h"
+#include "common/volume/volume_io.h"
 #include "server/device/device.h"
 #include "server/device/operator.h"
 #include "server/device/sim_device.h"
@@ -62,6 +65,19 @@ struct DrillingParams {
   double soft_tissue_damping_Nspm = 200.0;
 };
 
+// ---- Mesh files (issue 13 item 2): the "meshes" block, read by common/mesh ----
+// The pose places each in its parent frame: the hand frame H for the skin
+// and bones, the chuck frame C for the driller (common/mesh/mesh_spec.h).
+//  - driller: the contact world's driller capsule is sized to enclose it
+//    (contact_model.h: the narrow phase is capsule–triangle);
+//  - skin: replaces the skin collider made from the volume (it stops the
+//    driller, the wire goes through);
+//  - bones: together they replace the pristine bone collider made from the
+//    volume (bone_collider.h still re-meshes drilled chunks from the voxels,
+//    so the volume must hold the same bones).
+using MeshFileSpec = mesh::MeshFileSpec;
+using ScenarioMeshes = mesh::MeshSet;
+
 struct Scenario {
   std::string name = "default";
   std::string source = "<built-in default>";  // file the scenario came from
@@ -69,6 +85,13 @@ struct Scenario {
   // The bone model: the phantom (default) or a CT volume file.
   volume::PhantomParams phantom;
   std::string volume_file;  // empty: phantom
+  // ---- CT (issue 13 item 1): the "ct" block instead of the phantom ----
+  // Its world frame (LPS mm in the file) is the hand frame H; the plan's bone
+  // must be one of ct_options.bones, and the plan needs entry_mm and
+  // direction (H = the CT's frame). Scene.bones come from the bones' voxels.
+  std::string ct_file;  // empty: no CT
+  std::string ct_format;  // "" = by extension (mha, nrrd, nifti, dicom)
+  volume::VolumeReadOptions ct_options;
   Pose X_W_hand;            // hand frame H in world
 
   DrillPlan plan;
@@ -86,6 +109,7 @@ struct Scenario {
   Pose device_start_X_W_cp;  // where the simulated handle starts
   device::WatchdogConfig watchdog;
   double duration_s = 60.0;  // headless run length
+  ScenarioMeshes meshes;     // "meshes": files for the driller, skin and bones
 
   const WireSpec* FindWire(int id) const;
   // The plan frame in world: origin at the entry, +z along the direction.

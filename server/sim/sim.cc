@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "common/mesh/mesh_spec.h"
 #include "common/volume/marching_cubes.h"
 #include "common/volume/phantom.h"
 #include "common/volume/volume_io.h"
@@ -111,8 +112,82 @@ Vec3 SurfaceNormal_W(const volume::Volume& v, const Vec3& p_W, const Vec3& fallb
   return v.X_WV().q * away_V.normalized();
 }
 
+namespace {
+
+// ---- Mesh files of the scenario (issue 13 item 2) ----
+// Reads one (units, axes and pose applied by common/mesh) into the frame
+// X_target_parent maps its parent to; errors name the scenario, key and file.
+contact::ContactMesh PlacedMesh(const Scenario& s, const MeshFileSpec& spec, const std::string& key,
+                                const Pose& X_target_parent) {
+  mesh::TriangleMesh m;
+  try {
+    m = mesh::LoadPlacedMesh(spec);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(s.source + ": /meshes/" + key + ": " + e.what());
+  }
+  contact::ContactMesh out;
+  out.vertices_m.reserve(m.vertices_m.size());
+  for (const Vec3& v : m.vertices_m) out.vertices_m.push_back(X_target_parent.Apply(v));
+  out.indices = std::move(m.indices);
+  return out;
+}
+
+void ApplyScenarioMeshes(const Scenario& s, SimModel* model) {
+  const ScenarioMeshes& files = s.meshes;
+  // Skin and bones are given in the hand frame H; the colliders live in the
+  // volume frame V (they move with the hand: SetMeshPose(X_WV)).
+  const Pose X_VH = model->X_HV.Inverse();
+  if (files.skin) model->skin_mesh = PlacedMesh(s, *files.skin, "skin", X_VH);
+  if (!files.bones.empty()) {
+    // One pristine base for the bone collider (bone_collider.h), which drops
+    // its triangles in drilled chunks and re-meshes those from the voxels.
+    contact::ContactMesh all;
+    for (size_t i = 0; i < files.bones.size(); ++i) {
+      contact::ContactMesh b = PlacedMesh(s, files.bones[i], "bones/" + std::to_string(i), X_VH);
+      const auto base = static_cast<uint32_t>(all.vertices_m.size());
+      all.vertices_m.insert(all.vertices_m.end(), b.vertices_m.begin(), b.vertices_m.end());
+      for (uint32_t k : b.indices) all.indices.push_back(base + k);
+    }
+    model->bone_meshes.assign(1, std::move(all));
+  }
+  if (files.driller) {
+    // The narrow phase is capsule–triangle (contact_model.h), so the driller
+    // stays a capsule along −z from the chuck, sized to the mesh: radius the
+    // farthest vertex from the wire axis, length the mesh's reach behind the
+    // chuck (at least the capsule's 2 radii). A mesh reaching past the chuck
+    // (z > 1 mm in C) would need the wire moved: refused.
+    const contact::ContactMesh d = PlacedMesh(s, *files.driller, "driller", Pose{});
+    double r = 0.0, z_min = 0.0, z_max = -1e9;
+    for (const Vec3& v : d.vertices_m) {
+      r = std::max(r, v.head<2>().norm());
+      z_min = std::min(z_min, v.z());
+      z_max = std::max(z_max, v.z());
+    }
+    const std::string where = s.source + ": /meshes/driller: mesh file '" + files.driller->file + "': ";
+    if (z_max > 1e-3)
+      throw std::invalid_argument(where + "reaches " + std::to_string(z_max * 1e3) +
+                                  " mm past the chuck (z > 0 in the chuck frame: +z runs along the wire)");
+    model->contact.driller_radius_m = r;
+    model->contact.driller_length_m = std::max(-z_min, 2.0 * r);
+    try {
+      model->contact.ValidateOrThrow();
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(where + "the capsule around it: " + e.what());
+    }
+  }
+}
+
+}  // namespace
+
 std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario) {
   scenario.ValidateOrThrow();
+  if (!scenario.ct_file.empty()) {
+    volume::ImportedCt ct = volume::ImportCt(scenario.ct_file, scenario.ct_format, scenario.ct_options);
+    ct.volume.set_X_WV(scenario.X_W_hand * ct.volume.X_WV());
+    auto model = MakeSimModel(scenario, std::move(ct.volume));
+    model->ct_bones = std::move(ct.bones);
+    return model;
+  }
   if (!scenario.volume_file.empty()) {
     volume::Volume vol = volume::ReadVolumeFile(scenario.volume_file);
     vol.set_X_WV(scenario.X_W_hand * vol.X_WV());
@@ -123,22 +198,30 @@ std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario) {
 
 std::unique_ptr<SimModel> MakeSimModel(const Scenario& scenario, volume::Volume vol) {
   scenario.ValidateOrThrow();
-  auto model = std::unique_ptr<SimModel>(new SimModel{scenario, std::move(vol), {}, {}, {}, {}, 1e-3, 0.999});
+  auto model = std::unique_ptr<SimModel>(new SimModel{scenario, std::move(vol), {}, {}, {}, {}, 1e-3, 0.999, {}});
   model->X_HV = scenario.X_W_hand.Inverse() * model->pristine.X_WV();
   model->ramp_alpha = physics::RampAlpha(scenario.fixtures.gain_ramp_time_constant_s, model->dt_s);
   // Collision surfaces of the bones for the Free state (coarse: a 1 mm
   // lattice is ample for a shaft and driller that are millimetres wide).
+  // Mesh files named by the scenario take the place of these (ApplyScenarioMeshes).
+  const ScenarioMeshes& files = scenario.meshes;
   const int stride = BoneColliderStrides(model->pristine.voxel_size_m()).coarse;
-  auto mesh = volume::ExtractSurface(model->pristine, kBoneMask, stride);
-  if (mesh.triangle_count() > 0) model->bone_meshes.push_back({std::move(mesh.vertices_m), std::move(mesh.indices)});
+  if (files.bones.empty()) {
+    auto mesh = volume::ExtractSurface(model->pristine, kBoneMask, stride);
+    if (mesh.triangle_count() > 0) model->bone_meshes.push_back({std::move(mesh.vertices_m), std::move(mesh.indices)});
+  }
   // The skin only has to stop the driller (millimetres wide, round-nosed): a
   // 2 mm lattice, a quarter of the triangles of the bone's 1 mm one, which
   // keeps the contact world's warm-up after a wire change short.
-  const int skin_stride =
-      std::clamp(static_cast<int>(std::lround(2.0e-3 / model->pristine.voxel_size_m())), 1, 16);
-  auto skin = volume::ExtractSurface(model->pristine, volume::kAnyTissueMask, skin_stride);
-  model->skin_mesh = skin.triangle_count() > 0 ? contact::ContactMesh{std::move(skin.vertices_m), std::move(skin.indices)}
-                                              : FarSpeckMesh();
+  if (!files.skin) {
+    const int skin_stride =
+        std::clamp(static_cast<int>(std::lround(2.0e-3 / model->pristine.voxel_size_m())), 1, 16);
+    auto skin = volume::ExtractSurface(model->pristine, volume::kAnyTissueMask, skin_stride);
+    model->skin_mesh = skin.triangle_count() > 0
+                           ? contact::ContactMesh{std::move(skin.vertices_m), std::move(skin.indices)}
+                           : FarSpeckMesh();
+  }
+  ApplyScenarioMeshes(scenario, model.get());
   return model;
 }
 
@@ -481,6 +564,9 @@ void OnTransition(const SimModel& m, SimState* s, const Frame& f, const physics:
     case 11:
     case 12:  // Point locked → Free: pulled out, or slipped (the bore stays)
       if (bore && bore->bore_depth_m < 0.1e-3) bore->in_use = false;  // a mere touch leaves no bore
+      // The wire leaves with the chuck: an empty bore, no wire left in it
+      // (Scene, align #6 and the volume export count catalogue_id > 0 as one).
+      if (bore) bore->catalogue_id = 0;
       s->drill.bore = -1;
       if (s->contact) s->contact->Reset(f.X_W_cp);
       if (ev.number == 12) ++s->counters.slips;

@@ -51,6 +51,8 @@ struct SimModel {
   contact::ContactMesh skin_mesh;
   double dt_s = 1e-3;
   double ramp_alpha = 0.999;
+  // A CT scenario's named bones (issue 13), in the hand frame H (= the CT's).
+  std::vector<volume::CtBone> ct_bones;
 };
 
 // A wire in the bone: mounted (drilling) or left behind (#5).

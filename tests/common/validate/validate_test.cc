@@ -95,6 +95,17 @@ TEST(ValidateCommand, RejectsBadWireAndXrayFields) {
   c = GoodCommand(kwsim_COMMAND_LOAD_SCENARIO);
   c.text[0] = '\0';
   ExpectRejected(ValidateCommand(c), {"Command.text", "empty"});
+  // EXPORT_VOLUME: value 0..3 (bit 0 density, bit 1 uncompressed).
+  for (double v : {0.0, 1.0, 2.0, 3.0}) {
+    c = GoodCommand(kwsim_COMMAND_EXPORT_VOLUME);
+    c.value = v;
+    EXPECT_FALSE(ValidateCommand(c).has_value()) << v;
+  }
+  for (double v : {-1.0, 0.5, 4.0, std::nan("")}) {
+    c = GoodCommand(kwsim_COMMAND_EXPORT_VOLUME);
+    c.value = v;
+    ExpectRejected(ValidateCommand(c), {"Command.value", "EXPORT_VOLUME"});
+  }
 }
 
 TEST(ValidateCommand, RejectsUnterminatedOrEmptyStrings) {

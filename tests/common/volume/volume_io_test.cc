@@ -108,11 +108,12 @@ TEST_F(VolumeIo, MetaImageShortWithDetachedRaw) {
   const HuMapping m;
   for (int i = 0; i < 24; ++i) {
     const Eigen::Vector3i ijk(i % 4, (i / 4) % 3, i / 12);
-    EXPECT_EQ(v.Get(ijk), HuToVoxel(kHu[static_cast<size_t>(i)], m)) << "voxel " << i << " HU " << kHu[static_cast<size_t>(i)];
+    EXPECT_EQ(v.Get(ijk), HuToVoxel(kHu[static_cast<size_t>(i)], m, DensityCalibration{})) << "voxel " << i << " HU " << kHu[static_cast<size_t>(i)];
   }
-  // Spot checks by hand: HU 1419 → cortical 2.419 g/cc; HU 450 → cancellous 1.45.
-  EXPECT_EQ(v.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 2419));
-  EXPECT_EQ(v.Get({0, 2, 0}), PackVoxel(Tissue::kCancellous, 1450));
+  // Spot checks by hand with the default (DRR) map, HU > 0: 0.0005886·HU + 1.03:
+  // HU 1419 → cortical 1.8652 g/cc; HU 450 → cancellous 1.2949.
+  EXPECT_EQ(v.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 1865));
+  EXPECT_EQ(v.Get({0, 2, 0}), PackVoxel(Tissue::kCancellous, 1295));
   // World query at the first voxel's centre (10, 20, 30) mm: air (−1000 HU).
   EXPECT_EQ(v.LabelAt(Vec3(10, 20, 30) * kMm), Tissue::kAir);
   EXPECT_EQ(v.LabelAt(Vec3(10.5, 21, 30) * kMm), Tissue::kCancellous);  // voxel (1, 2, 0): HU 699
@@ -132,19 +133,20 @@ TEST_F(VolumeIo, MetaImageLocalFloatUcharUshortAndRescale) {
   VolumeReadOptions o;
   o.hu.rescale_intercept = -1024;
   const Volume vu = ReadVolumeFile(b, o);
-  EXPECT_EQ(vu.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 2419));
+  EXPECT_EQ(vu.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 1865));
   // uchar: values 0..255 as HU.
   const std::vector<uint8_t> c = {0, 250, 255, 10, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
   const Volume vc = ReadVolumeFile(Write("c.mha", MhdHeader("", "MET_UCHAR", "LOCAL") + Bytes(c)));
-  EXPECT_EQ(vc.Get({1, 0, 0}), PackVoxel(Tissue::kCancellous, 1250));
-  EXPECT_EQ(vc.Get({3, 0, 0}), PackVoxel(Tissue::kSoftTissue, 1010));
+  // 250 HU → 0.0005886·250 + 1.03 = 1.17715; 10 HU → 1.035886.
+  EXPECT_EQ(vc.Get({1, 0, 0}), PackVoxel(Tissue::kCancellous, 1177));
+  EXPECT_EQ(vc.Get({3, 0, 0}), PackVoxel(Tissue::kSoftTissue, 1036));
 }
 
 TEST_F(VolumeIo, NrrdAttachedAndDetachedWithDirections) {
   const std::string common = "type: short\ndimension: 3\nsizes: 4 3 2\nencoding: raw\nendian: little\n";
   const Volume a = ReadVolumeFile(Write("a.nrrd", "NRRD0004\n# comment\n" + common +
                                                        "spacings: 0.5 0.5 0.5\nkey:=value\n\n" + Bytes(kHu)));
-  EXPECT_EQ(a.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 2419));
+  EXPECT_EQ(a.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 1865));
   // Detached, 90° about z: index x runs along world +y, index y along −x.
   Write("d.raw", std::string(7, 'x') + Bytes(kHu));
   const Volume d = ReadVolumeFile(Write("d.nhdr", "NRRD0005\n" + common +
@@ -162,7 +164,7 @@ TEST_F(VolumeIo, NrrdAttachedAndDetachedWithDirections) {
   // byte skip −1: the data ends the file.
   Write("e.raw", std::string(5, 'y') + Bytes(kHu));
   const Volume e = ReadVolumeFile(Write("e.nhdr", "NRRD0004\n" + common + "byte skip: -1\ndata file: e.raw\n"));
-  EXPECT_EQ(e.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 2419));
+  EXPECT_EQ(e.Get({3, 2, 0}), PackVoxel(Tissue::kCortical, 1865));
 }
 
 TEST_F(VolumeIo, AnisotropicNeedsAVoxelSizeAndIsResampled) {
@@ -174,9 +176,9 @@ TEST_F(VolumeIo, AnisotropicNeedsAVoxelSizeAndIsResampled) {
   VolumeReadOptions o;
   o.voxel_size_m = 0.5e-3;
   const Volume v = ReadVolumeFile(p, o);
-  // Extent 2 × 1.5 × 4 mm → 4 × 3 × 8 voxels, all cancellous 1.45 g/cc.
+  // Extent 2 × 1.5 × 4 mm → 4 × 3 × 8 voxels, all cancellous 1.29487 g/cc (DRR map).
   EXPECT_EQ(v.dims_vox(), Eigen::Vector3i(4, 3, 8));
-  for (int z = 0; z < 8; ++z) EXPECT_EQ(v.Get({1, 1, z}), PackVoxel(Tissue::kCancellous, 1450));
+  for (int z = 0; z < 8; ++z) EXPECT_EQ(v.Get({1, 1, z}), PackVoxel(Tissue::kCancellous, 1295));
 }
 
 TEST_F(VolumeIo, NativeRoundTripKeepsLabelsAndPose) {
@@ -197,10 +199,13 @@ TEST_F(VolumeIo, NativeRoundTripKeepsLabelsAndPose) {
     EXPECT_NEAR(r.X_WV().q.angularDistance(X.q), 0.0, 1e-9) << name;
   }
   EXPECT_TRUE(fs::exists(dir_ / "n.raw"));
-  // Hounsfield export: densities survive, labels are re-derived from HU.
+  // Hounsfield export: densities survive with the linear calibration (the
+  // inverse of VoxelToHu), labels are re-derived from HU.
   const fs::path hu = dir_ / "hu.mha";
   WriteMetaImage(v, hu, VolumeFileEncoding::kHounsfield);
-  const Volume r = ReadVolumeFile(hu);
+  VolumeReadOptions linear;
+  linear.calibration.kind = DensityCalibration::Kind::kLinear;
+  const Volume r = ReadVolumeFile(hu, linear);
   const HuMapping m;
   for (int z = 0; z < 11; ++z)
     for (int y = 0; y < 9; ++y)
@@ -238,8 +243,15 @@ TEST_F(VolumeIo, MalformedMetaImageFilesAreNamed) {
   ExpectError(mhd("noeq.mhd", "NDims = 3\nDimSize = 4 3 2\nElementType MET_SHORT\nElementDataFile = ok.raw\n"),
               {":3", "'ElementType MET_SHORT'", "Key = Value"});
   ExpectError(mhd("nodata.mhd", "NDims = 3\nDimSize = 4 3 2\nElementType = MET_SHORT\n"), {"ElementDataFile", "missing"});
-  ExpectError(mhd("mirror.mhd", MhdHeader("TransformMatrix = -1 0 0 0 1 0 0 0 1\n", "MET_SHORT", "ok.raw")),
-              {":3", "TransformMatrix", "rotation"});
+  ExpectError(mhd("shear.mhd", MhdHeader("TransformMatrix = 1 0 0 0.5 1 0 0 0 1\n", "MET_SHORT", "ok.raw")),
+              {":3", "TransformMatrix", "orthonormal"});
+  // A mirrored (left-handed) grid loads with index x reversed: same world
+  // positions. Voxel (i, j, k)'s centre is (10 − 0.5i, 20 + 0.5j, 30 + 0.5k).
+  const Volume mirror = ReadVolumeFile(mhd("mirror.mhd", MhdHeader("TransformMatrix = -1 0 0 0 1 0 0 0 1\n", "MET_SHORT", "ok.raw")));
+  EXPECT_EQ(mirror.LabelAt(Vec3(10, 21, 30) * kMm), Tissue::kCancellous);  // (0, 2, 0): 450 HU
+  EXPECT_EQ(mirror.LabelAt(Vec3(8.5, 21, 30) * kMm), Tissue::kCortical);   // (3, 2, 0): 1419 HU
+  EXPECT_EQ(mirror.LabelAt(Vec3(8.5, 20, 30) * kMm), Tissue::kSoftTissue); // (3, 0, 0): −200 HU
+  EXPECT_GT(mirror.X_WV().q.toRotationMatrix().determinant(), 0.0);
   ExpectError(mhd("list.mhd", MhdHeader("", "MET_SHORT", "slice%03d.raw 1 2 1")), {"ElementDataFile", "slice%03d"});
   ExpectError(mhd("chan.mhd", MhdHeader("ElementNumberOfChannels = 3\n", "MET_SHORT", "ok.raw")),
               {"ElementNumberOfChannels", "'3'"});

@@ -5,3 +5,5 @@ kwsim_add_test(test_sim_alloc SOURCES sim_alloc_test.cc LIBS kwsim_sim kwsim_tes
 kwsim_add_test(test_sim_continuous_limit SOURCES continuous_limit_test.cc LIBS kwsim_sim TIMEOUT 300)
 kwsim_add_test(test_sim_passivity_random SOURCES passivity_random_test.cc LIBS kwsim_sim TIMEOUT 300)
 kwsim_add_test(test_sim_bone_collider SOURCES bone_collider_test.cc LIBS kwsim_sim TIMEOUT 120)
+kwsim_add_test(test_sim_scenario_meshes SOURCES scenario_mesh_test.cc LIBS kwsim_sim TIMEOUT 120)
+kwsim_add_test(test_sim_scenario_ct SOURCES scenario_ct_test.cc LIBS kwsim_sim TIMEOUT 120)
