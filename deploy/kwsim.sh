@@ -198,7 +198,7 @@ cmd_demo() {
   # --linger 10: the shots after the drilling, and every client gets the
   # final volume and status.
   "$bin/kwsim-server" --scenario default --device sim --clock realtime --wait-for-start --linger 10 \
-    --summary-json "$ROOT/out/summary.json" "$@" >"$ROOT/out/server.log" 2>&1 &
+    --summary-json "$ROOT/out/summary.json" --export-dir "$ROOT/out" "$@" >"$ROOT/out/server.log" 2>&1 &
   local server=$!
   local cmd=("$bin/kwsim-command" --timeout 30)
   for view in ap lateral; do

@@ -11,6 +11,10 @@
 
 #include "tests/common/mesh/mesh_files.h"
 
+// assimp 5.2's ASCII STL reader leaks its half-built scene (about 2.4 KiB)
+// when it throws on a malformed file (the "garbage.stl" case below): that is
+// assimp's, suppressed in deploy/lsan.supp for the ASan run.
+
 namespace kwsim::mesh {
 namespace {
 
