@@ -506,23 +506,8 @@ std::string LoadData(const Header& h, std::string&& header_text) {
   std::string data;
   std::string_view body;
   std::string where;
-  if (h.gzip) {
-    if (h.data_file.empty()) {
-      data = std::move(header_text);
-      body = std::string_view(data).substr(std::min(h.attached_offset, data.size()));
-      where = "LOCAL";
-    } else {
-      data = ReadAll(h.data_file, h.file, h.data_field);
-      body = data;
-      where = h.data_file.string();
-      for (int64_t i = 0; i < h.line_skip; ++i) {
-        const size_t nl = body.find('\n');
-        if (nl == std::string_view::npos) Fail(h.file, 0, "line skip", std::to_string(h.line_skip), "data file has fewer lines");
-        body.remove_prefix(nl + 1);
-      }
-    }
-    return Inflate(h, body, expected, where);
-  }
+  // Where the (maybe compressed) data starts: after the header of an attached
+  // file, or in the data file past its skipped lines.
   if (h.data_file.empty()) {
     data = std::move(header_text);
     body = std::string_view(data).substr(std::min(h.attached_offset, data.size()));
@@ -536,6 +521,9 @@ std::string LoadData(const Header& h, std::string&& header_text) {
       if (nl == std::string_view::npos) Fail(h.file, 0, "line skip", std::to_string(h.line_skip), "data file has fewer lines");
       body.remove_prefix(nl + 1);
     }
+  }
+  if (h.gzip) return Inflate(h, body, expected, where);
+  if (!h.data_file.empty()) {
     if (h.byte_skip == -1) {
       if (body.size() < expected) {
         Fail(h.file, 0, h.data_field, where,

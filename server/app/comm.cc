@@ -116,27 +116,22 @@ struct CommBridge::Impl {
     scene.volume.stored_bricks = static_cast<uint32_t>(v.stored_brick_count());
     scene.volume.volume_pose = ToIdl(s.X_WV);
     std::vector<kwsim_BoneInfo> bones;
-    for (const auto& b : m.ct_bones) {  // a CT scenario's named bones (H frame)
-      if (bones.size() == 32) break;
+    auto add_bone = [&](const std::string& name, const Vec3& base_m, const Vec3& head_m, double radius_m,
+                        double cortex_m) {
+      if (bones.size() == 32) return;  // the IDL's bound
       kwsim_BoneInfo bi{};
-      Text(bi.name, b.name);
-      bi.base_m = ToIdl(b.base_m);
-      bi.head_m = ToIdl(b.head_m);
-      bi.shaft_radius_m = b.shaft_radius_m;
-      bi.cortex_thickness_m = b.cortex_thickness_m;
+      Text(bi.name, name);
+      bi.base_m = ToIdl(base_m);
+      bi.head_m = ToIdl(head_m);
+      bi.shaft_radius_m = radius_m;
+      bi.cortex_thickness_m = cortex_m;
       bones.push_back(bi);
-    }
+    };
+    for (const auto& b : m.ct_bones)  // a CT scenario's named bones (H frame)
+      add_bone(b.name, b.base_m, b.head_m, b.shaft_radius_m, b.cortex_thickness_m);
     if (m.scenario.volume_file.empty() && m.scenario.ct_file.empty()) {
-      for (const auto& b : volume::DefaultHandAnatomy().bones) {
-        if (bones.size() == 32) break;
-        kwsim_BoneInfo bi{};
-        Text(bi.name, b.name);
-        bi.base_m = ToIdl(b.base_m);
-        bi.head_m = ToIdl(b.head_m);
-        bi.shaft_radius_m = b.shaft_radius_m;
-        bi.cortex_thickness_m = b.cortex_m;
-        bones.push_back(bi);
-      }
+      for (const auto& b : volume::DefaultHandAnatomy().bones)
+        add_bone(b.name, b.base_m, b.head_m, b.shaft_radius_m, b.cortex_m);
     }
     std::vector<kwsim_WireInfo> wires;
     for (const auto& w : m.scenario.wires)
