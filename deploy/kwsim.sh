@@ -139,6 +139,7 @@ cmd_demo() {
   cmd_build
   mkdir -p "$ROOT/out"
   rm -rf "$ROOT/out/display-transitions"
+  rm -f "$ROOT"/out/kwsim-default-*-final*  # the last run's exported volume (its name has the time)
   local bin="$BUILD/bin"
   XVFB_PID=""
   start_xvfb || exit 1
@@ -248,7 +249,7 @@ cmd_demo() {
   log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
   log "demo: $(tail -n 1 "$ROOT/out/xray.log")"
   log "demo: kwsim-display wrote $(find "$ROOT/out/display-transitions" -name '*.png' 2>/dev/null | wc -l) transition screenshots; $(grep -h "frames, frame mean" "$ROOT/out/display.log" | sed 's/^kwsim-display: //')"
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; session.mcap: the recording (Foxglove opens it), record-stats.json; report/report.html and report.json: the session report, assessment-live.json: what kwsim-report --live published; replay-observe.jsonl: the replay as an observer saw it; fastdds-peer.jsonl: what the Fast DDS client decoded; server.log, xray.log, display.log, gui.log)"
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; session.mcap: the recording (Foxglove opens it), record-stats.json; report/report.html and report.json: the session report, assessment-live.json: what kwsim-report --live published; replay-observe.jsonl: the replay as an observer saw it; fastdds-peer.jsonl: what the Fast DDS client decoded; kwsim-default-*-final.nrrd, -labels.nrrd, -labels.txt: the drilled volume for 3D Slicer; server.log, xray.log, display.log, gui.log)"
   return $status
 }
 
