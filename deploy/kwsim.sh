@@ -202,6 +202,19 @@ cmd_demo() {
     --summary-json "$ROOT/out/summary.json" --export-dir "$ROOT/out" "$@" >"$ROOT/out/server.log" 2>&1 &
   local server=$!
   local cmd=("$bin/kwsim-command" --timeout 30)
+  # The hand phantom tracked before the session starts: there is no camera
+  # here, so kwsim-tracker renders a video of the phantom's printed markers
+  # with the hand where the scenario has it (deploy/demo-camera.yaml,
+  # deploy/demo-markers.json) and tracks that; the server takes the pose.
+  log "demo: kwsim-tracker: HandPose from a rendered video of the phantom's markers (out/tracker.log)"
+  wait_for_line "$ROOT/out/server.log" "serving DDS" "$server" 60 || log "demo: the server is not serving DDS yet"
+  if "$bin/kwsim-tracker" render --camera-file "$ROOT/deploy/demo-camera.yaml" --markers "$ROOT/deploy/demo-markers.json" \
+    --frames 60 -o "$ROOT/out/tracker-demo.avi" >"$ROOT/out/tracker.log" 2>&1; then
+    "$bin/kwsim-tracker" track --camera-file "$ROOT/deploy/demo-camera.yaml" --markers "$ROOT/deploy/demo-markers.json" \
+      --video "$ROOT/out/tracker-demo.avi" >>"$ROOT/out/tracker.log" 2>&1 || log "demo: kwsim-tracker failed (out/tracker.log)"
+  else
+    log "demo: kwsim-tracker render failed (out/tracker.log)"
+  fi
   for view in ap lateral; do
     "${cmd[@]}" xray-shot --view "$view" --label "xray-before-$view" >&2 || status=$?
   done
@@ -249,7 +262,7 @@ cmd_demo() {
   log "demo: kwsim-observe saw $(grep -c '"event":"transition"' "$ROOT/out/observe.jsonl" || true) transitions; its volume equals the server's: ${verified}"
   log "demo: $(tail -n 1 "$ROOT/out/xray.log")"
   log "demo: kwsim-display wrote $(find "$ROOT/out/display-transitions" -name '*.png' 2>/dev/null | wc -l) transition screenshots; $(grep -h "frames, frame mean" "$ROOT/out/display.log" | sed 's/^kwsim-display: //')"
-  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; session.mcap: the recording (Foxglove opens it), record-stats.json; report/report.html and report.json: the session report, assessment-live.json: what kwsim-report --live published; replay-observe.jsonl: the replay as an observer saw it; fastdds-peer.jsonl: what the Fast DDS client decoded; kwsim-default-*-final.nrrd, -labels.nrrd, -labels.txt: the drilled volume for 3D Slicer; server.log, xray.log, display.log, gui.log)"
+  log "demo: outputs in out/ (summary.json: states visited, transitions #1-#12 with times, peak wrench, depth; observe.jsonl: the observer's events; xray-before-ap/lateral and xray-after-ap/lateral .png and .dcm: the live X-ray client's shots of the intact and the drilled hand; display-surgeon.png, display-anaglyph.png and display-transitions/: the 3D displays; gui-running.png (during the drilling), gui-after.png (with the last X-ray), gui-final.png, gui-state.json: the touch GUI; session.mcap: the recording (Foxglove opens it), record-stats.json; report/report.html and report.json: the session report, assessment-live.json: what kwsim-report --live published; replay-observe.jsonl: the replay as an observer saw it; fastdds-peer.jsonl: what the Fast DDS client decoded; kwsim-default-*-final.nrrd, -labels.nrrd, -labels.txt: the drilled volume for 3D Slicer; tracker.log, tracker-demo.avi: the tracked phantom; server.log, xray.log, display.log, gui.log)"
   return $status
 }
 

@@ -3,6 +3,9 @@
 //   calibrate: ChArUco camera calibration -> camera.yaml
 //   track:     marker-set pose, outlier rejection, one-euro filter,
 //              registration to the hand frame, HandPose at the camera's rate
+//   render:    a video of the marker set with the hand at a given pose, as
+//              the camera file and markers.json say it would be seen (a dry
+//              run without a camera: the demo, checking a set-up)
 // Exit codes: 0 done, 1 --once found no markers, 2 bad arguments or input,
 // 3 DDS or camera failure.
 #include <CLI/CLI.hpp>
@@ -23,6 +26,7 @@
 
 #include "client/tracker/calibrate.h"
 #include "client/tracker/pose_filter.h"
+#include "client/tracker/synthetic.h"
 #include "client/tracker/tracker.h"
 #include "common/dds/endpoint.h"
 #include "common/dds/error.h"
@@ -266,6 +270,50 @@ int RunTrack(TrackArgs a) {
   return rc;
 }
 
+struct RenderArgs {
+  std::string camera_file, markers, output;
+  std::vector<double> hand_mm{0, 0, 0}, hand_rpy_deg{0, 0, 0};
+  int frames = 60;
+  double fps = 30;
+  double noise = 2.0, blur_px = 0.6;
+};
+
+// The hand frame H at X_WH in world: the marker set is at X_WH · X_MH⁻¹ and
+// the camera sees it at X_CM = X_WC⁻¹ · X_WH · X_MH⁻¹ (markers.json's frames).
+int RunRender(const RenderArgs& a) {
+  const CameraModel cam = LoadCamera(a.camera_file);
+  const MarkerSet set = LoadMarkerSet(a.markers);
+  constexpr double kDeg = M_PI / 180.0;
+  const Quat q = Quat(Eigen::AngleAxisd(a.hand_rpy_deg[2] * kDeg, Vec3::UnitZ())) *
+                 Quat(Eigen::AngleAxisd(a.hand_rpy_deg[1] * kDeg, Vec3::UnitY())) *
+                 Quat(Eigen::AngleAxisd(a.hand_rpy_deg[0] * kDeg, Vec3::UnitX()));
+  const Pose X_WH{Vec3(a.hand_mm[0], a.hand_mm[1], a.hand_mm[2]) * 1e-3, q.normalized()};
+  const Pose X_CM = set.X_WC.Inverse() * X_WH * set.X_MH.Inverse();
+  if (X_CM.p_m.z() <= 0) {
+    std::fprintf(stderr, "kwsim-tracker: render: the marker set is behind the camera (z %.3f m in the camera frame)\n",
+                 X_CM.p_m.z());
+    return 2;
+  }
+  cv::VideoWriter out(a.output, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), a.fps, cam.image_size, true);
+  if (!out.isOpened()) {
+    std::fprintf(stderr, "kwsim-tracker: render: %s cannot be written (an .avi path; OpenCV videoio)\n", a.output.c_str());
+    return 2;
+  }
+  RenderOptions o;
+  o.size = cam.image_size;
+  o.noise_sigma = a.noise;
+  o.blur_sigma_px = a.blur_px;
+  for (int i = 0; i < a.frames; ++i) {
+    o.seed = static_cast<uint64_t>(i) + 1;  // fresh sensor noise each frame
+    cv::Mat grey = RenderMarkerSet(set, cam, X_CM, o), bgr;
+    cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);  // OpenCV 4.6's MJPEG writer wants colour frames
+    out.write(bgr);
+  }
+  std::printf("kwsim-tracker: rendered %d frames at %.0f/s of '%s' with the hand at (%.1f, %.1f, %.1f) mm: %s\n", a.frames,
+              a.fps, set.name.c_str(), a.hand_mm[0], a.hand_mm[1], a.hand_mm[2], a.output.c_str());
+  return 0;
+}
+
 void AddSource(CLI::App* app, Source* s, bool images) {
   auto* g = app->add_option_group("source", "where the frames come from");
   g->add_option("--camera", s->camera, "camera index (OpenCV videoio)")->check(CLI::Range(0, 63));
@@ -332,11 +380,27 @@ int main(int argc, char** argv) {
   tr->add_option("--wait-readers-s", ta.wait_readers_s, "... at most this long (default 10 s)")->check(CLI::Range(0.0, 600.0));
   tr->add_option("--dds-config", ta.dds_config, "Cyclone DDS XML config (default: KWSIM_DDS_CONFIG, else loopback)");
 
+  RenderArgs ra;
+  auto* rn = app.add_subcommand("render", "a video of the marker set with the hand at a pose (no camera needed)");
+  rn->add_option("--camera-file", ra.camera_file, "camera.yaml")->required()->check(CLI::ExistingFile);
+  rn->add_option("--markers", ra.markers, "markers.json (marker set, registration, camera in world)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  rn->add_option("--hand-mm", ra.hand_mm, "the hand frame's origin in world, mm (default 0 0 0)")->expected(3);
+  rn->add_option("--hand-rpy-deg", ra.hand_rpy_deg, "its roll pitch yaw, degrees (R = Rz Ry Rx; default 0 0 0)")
+      ->expected(3);
+  rn->add_option("--frames", ra.frames, "frames to write (default 60)")->check(CLI::Range(1, 100000));
+  rn->add_option("--fps", ra.fps, "the video's frame rate (default 30)")->check(CLI::Range(1.0, 240.0));
+  rn->add_option("--noise", ra.noise, "sensor noise, grey levels (default 2)")->check(CLI::Range(0.0, 50.0));
+  rn->add_option("--blur-px", ra.blur_px, "optical blur sigma, px (default 0.6)")->check(CLI::Range(0.0, 10.0));
+  rn->add_option("-o,--output", ra.output, "the video to write (.avi, MJPG)")->required();
+
   CLI11_PARSE(app, argc, argv);
   signal(SIGINT, OnSignal);
   signal(SIGTERM, OnSignal);
   try {
     if (cal->parsed()) return RunCalibrate(ca);
+    if (rn->parsed()) return RunRender(ra);
     return RunTrack(ta);
   } catch (const kwsim::dds::DdsError& e) {
     std::fprintf(stderr, "kwsim-tracker: DDS: %s\n", e.what());
