@@ -140,7 +140,13 @@ class ReportE2E : public test::ServerFixture {
     auto rec = std::make_unique<Subprocess>(std::vector<std::string>{
         test::BinPath("kwsim-record"), "-o", mcap.string(), "--until-server-finished", "--status-interval", "0"});
     ASSERT_TRUE(rec->WaitForLine("kwsim-record: recording", 20s)) << rec->output();
-    auto server = Server({"--clock", "virtual", "--linger", "4", "--summary-json", summary.string()});
+    // --start-after 1: ToolState is volatile best effort, and a virtual-clock
+    // servo runs the first seconds of the procedure in milliseconds; started
+    // at once, its first ticks can go out before discovery has matched the
+    // recorder's reader. Twice in a row after a full suite the report's peak
+    // came out 7 % short of the server's, the same value both times (the
+    // same ticks missing, not random loss).
+    auto server = Server({"--clock", "virtual", "--start-after", "1", "--linger", "4", "--summary-json", summary.string()});
     ASSERT_EQ(server->Wait(120s), 0) << server->output();
     ASSERT_EQ(rec->Wait(30s), 0) << rec->output();
     Subprocess rep({test::BinPath("kwsim-report"), mcap.string(), "--out", (dir_ / (name + "-report")).string(),
