@@ -283,11 +283,8 @@ struct RenderArgs {
 int RunRender(const RenderArgs& a) {
   const CameraModel cam = LoadCamera(a.camera_file);
   const MarkerSet set = LoadMarkerSet(a.markers);
-  constexpr double kDeg = M_PI / 180.0;
-  const Quat q = Quat(Eigen::AngleAxisd(a.hand_rpy_deg[2] * kDeg, Vec3::UnitZ())) *
-                 Quat(Eigen::AngleAxisd(a.hand_rpy_deg[1] * kDeg, Vec3::UnitY())) *
-                 Quat(Eigen::AngleAxisd(a.hand_rpy_deg[0] * kDeg, Vec3::UnitX()));
-  const Pose X_WH{Vec3(a.hand_mm[0], a.hand_mm[1], a.hand_mm[2]) * 1e-3, q.normalized()};
+  const Pose X_WH{Vec3(a.hand_mm[0], a.hand_mm[1], a.hand_mm[2]) * 1e-3,
+                  FromRpyDeg(Vec3(a.hand_rpy_deg[0], a.hand_rpy_deg[1], a.hand_rpy_deg[2]))};
   const Pose X_CM = set.X_WC.Inverse() * X_WH * set.X_MH.Inverse();
   if (X_CM.p_m.z() <= 0) {
     std::fprintf(stderr, "kwsim-tracker: render: the marker set is behind the camera (z %.3f m in the camera frame)\n",

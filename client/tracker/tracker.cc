@@ -34,14 +34,6 @@ const std::vector<std::pair<const char*, int>>& DictionaryNames() {
   return names;
 }
 
-Quat FromRpyDeg(const Vec3& rpy_deg) {
-  // The scenario's convention (server/sim/scenario.cc): R = Rz(yaw) Ry(pitch) Rx(roll).
-  const Vec3 r = rpy_deg * kDeg;
-  return (Eigen::AngleAxisd(r.z(), Vec3::UnitZ()) * Eigen::AngleAxisd(r.y(), Vec3::UnitY()) *
-          Eigen::AngleAxisd(r.x(), Vec3::UnitX()))
-      .normalized();
-}
-
 // {"position_mm": [x, y, z], "rpy_deg": [r, p, y]} (rpy optional), or
 // {"position_mm": [...], "wxyz": [w, x, y, z]}.
 Pose ReadPose(const config::JsonReader& r) {
@@ -68,6 +60,15 @@ std::vector<Vec3> ReadPoints(const config::JsonReader& r) {
 cv::Point3d ToCv(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace
+
+Quat FromRpyDeg(const Vec3& rpy_deg) {
+  // The scenario's convention (server/sim/scenario.cc): R = Rz(yaw) Ry(pitch) Rx(roll).
+  const Vec3 r = rpy_deg * kDeg;
+  return Quat(Eigen::AngleAxisd(r.z(), Vec3::UnitZ()) * Eigen::AngleAxisd(r.y(), Vec3::UnitY()) *
+              Eigen::AngleAxisd(r.x(), Vec3::UnitX()))
+      .normalized();
+}
+
 
 cv::Ptr<cv::aruco::Dictionary> DictionaryByName(const std::string& name) {
   std::string known;

@@ -35,6 +35,8 @@ CameraModel LoadCamera(const std::string& path);
 void SaveCamera(const CameraModel& cam, const std::string& path);
 // A camera with no distortion (tests, synthetic renders).
 CameraModel PinholeCamera(double f_px, double cx_px, double cy_px, cv::Size size);
+// Roll, pitch, yaw in degrees as scenarios and markers.json give them: R = Rz Ry Rx.
+Quat FromRpyDeg(const Vec3& rpy_deg);
 
 struct Marker {
   int id = 0;

@@ -310,6 +310,21 @@ void WriteImage(const Volume& v, const fs::path& path, Format format, const Body
       EmitBody(v, spec, metal, [&](const char* d, size_t n) { file.Write(d, n); });
     }
   };
+  // Header and data apart: the data first (a MetaImage header states its
+  // compressed size), then the header naming it; both renamed into place.
+  auto write_detached = [&](const char* data_ext, const auto& header_for) {
+    const fs::path data = fs::path(path).replace_extension(data_ext);
+    PartFile d(data);
+    stream_into(d);
+    d.Close();
+    PartFile f(path);
+    f.Write(header_for(data.filename().string(), d.bytes()));
+    d.Commit();
+    f.Commit();
+    result->files.push_back(path);
+    result->files.push_back(data);
+    result->bytes += f.bytes() + d.bytes();
+  };
   switch (format) {
     case Format::kNrrd: {
       PartFile f(path);
@@ -320,21 +335,12 @@ void WriteImage(const Volume& v, const fs::path& path, Format format, const Body
       result->bytes += f.bytes();
       return;
     }
-    case Format::kNhdr: {
-      const fs::path data = fs::path(path).replace_extension(compress ? ".raw.gz" : ".raw");
-      PartFile d(data);
-      stream_into(d);
-      d.Close();
-      PartFile f(path);
+    case Format::kNhdr:
       // Relative: the data file is found beside the header wherever both move.
-      f.Write(NrrdHeader(g, spec.elem, compress, content, keys, data.filename().string()));
-      d.Commit();
-      f.Commit();
-      result->files.push_back(path);
-      result->files.push_back(data);
-      result->bytes += f.bytes() + d.bytes();
+      write_detached(compress ? ".raw.gz" : ".raw", [&](const std::string& data_name, uint64_t) {
+        return NrrdHeader(g, spec.elem, compress, content, keys, data_name);
+      });
       return;
-    }
     case Format::kMha: {
       PartFile f(path);
       if (compress) {
@@ -355,20 +361,11 @@ void WriteImage(const Volume& v, const fs::path& path, Format format, const Body
       result->bytes += f.bytes();
       return;
     }
-    case Format::kMhd: {
-      const fs::path data = fs::path(path).replace_extension(compress ? ".zraw" : ".raw");
-      PartFile d(data);
-      stream_into(d);
-      d.Close();
-      PartFile f(path);
-      f.Write(MetaHeader(g, spec.elem, compress, d.bytes(), content, data.filename().string()));
-      d.Commit();
-      f.Commit();
-      result->files.push_back(path);
-      result->files.push_back(data);
-      result->bytes += f.bytes() + d.bytes();
+    case Format::kMhd:
+      write_detached(compress ? ".zraw" : ".raw", [&](const std::string& data_name, uint64_t data_bytes) {
+        return MetaHeader(g, spec.elem, compress, data_bytes, content, data_name);
+      });
       return;
-    }
   }
 }
 
