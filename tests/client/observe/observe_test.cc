@@ -68,6 +68,11 @@ TEST_F(ObserveE2E, StartedLateKilledAndRestartedItShowsTheSameHistoryAndTheServe
   auto second = Observe({});
   ASSERT_TRUE(second->WaitForLine("\"volume_verified\"", 40s)) << second->output();
   ASSERT_TRUE(second->WaitForLine("\"status\"", 10s));
+  // The history comes from FsmTransition's transient-local writer, the volume
+  // from VolumeChunk's: neither waits for the other, so the transitions may
+  // still be on their way when the volume is verified.
+  for (const auto end = Clock::now() + 10s; History(*second).size() < h1.size() && Clock::now() < end;)
+    second->WaitForLine("\"transition\"", 100ms);  // reads what the observer printed since
   EXPECT_EQ(History(*second), h1);
   const auto verified = Events(*second, "volume_verified");
   ASSERT_FALSE(verified.empty());
